@@ -79,5 +79,21 @@ train:
   in_all: true
   experiment: meta_training
 
+# Evaluation (rule evaluate, in `all` with train.in_all): the meta-learned network and its
+# baselines (pretrain + fine-tune, from scratch on the demo, ProMP conditioning, zero-order
+# hold, constant velocity) on the evaluation partition's three protocols; errors after
+# 0 .. max_steps adaptation steps at each horizon, means over units with CIs
+# (results/evaluation/, results/figures/evaluation.png, MLflow experiment evaluation).
+evaluation:
+  horizons_ms: [10, 50, 100, 200]
+  max_steps: 10
+  support_windows: 128
+  query_starts: 64
+  confidence: 0.95
+  scratch_steps: 300
+  headline_protocol: unseen_task_unseen_user
+  headline_steps: 5
+  headline_horizon_ms: 100
+
 figures:
   dpi: 200

@@ -83,20 +83,21 @@ def sports2d_landmarks_path(sports2d_estimate) -> Path:
 
 @pytest.fixture(scope="session")
 def write_meta_train_shards():
-    """Write shard frames ({task: frame with SHARD_COLUMNS}) under ``root`` as meta_train
-    shards; return their manifest entries (path, partition, task, sha256, rows)."""
+    """Write shard frames ({task: frame with SHARD_COLUMNS}) under ``root`` as shards of
+    ``partition`` (meta_train by default); return their manifest entries (path, partition,
+    task, sha256, rows)."""
     from exoadapt.dataset.contract import SHARD_COLUMNS, shard_path, write_table
     from exoadapt.motion.clip import sha256_of
 
-    def write(root: Path, shards: dict) -> list[dict]:
+    def write(root: Path, shards: dict, partition: str = "meta_train") -> list[dict]:
         entries = []
         for task, frame in shards.items():
-            path = shard_path(root, "meta_train", task)
+            path = shard_path(root, partition, task)
             write_table(frame, path, SHARD_COLUMNS)
             entries.append(
                 {
                     "path": path.relative_to(root).as_posix(),
-                    "partition": "meta_train",
+                    "partition": partition,
                     "task": task,
                     "sha256": sha256_of(path),
                     "rows": len(frame),

@@ -204,14 +204,15 @@ def test_normalisation_ignores_the_evaluation_rows(catalogue, shards):
         if recording.meta.performer in subjects or recording.meta.task in evaluation_tasks:
             table = recording.table.copy()
             for side in ("right", "left"):
+                # dq is the backward difference of q: it is scaled by 5 with it.
                 table[f"elbow_{side}_rad"] = 5.0 * table[f"elbow_{side}_rad"] - 2.0
-                table[f"elbow_{side}_velocity_rad_s"] *= 3.0
             return dataclasses.replace(recording, table=table)
         return recording
 
     changed = assemble(map(distorted, library(catalogue)), catalogue, SETTINGS, SEED)
     assert changed.normalisation == dataset.normalisation
     assert not changed.rows["q"].equals(dataset.rows["q"])  # the evaluation rows did change
+    assert not changed.rows["dq"].equals(dataset.rows["dq"])
     meta = dataset.rows[dataset.rows["partition"] == "meta_train"]
     assert dataset.normalisation.rows == len(meta)
     assert dataset.normalisation.q.mean == pytest.approx(meta["q"].mean())

@@ -138,12 +138,28 @@ def test_noise_gives_the_reparameterised_sample_and_none_the_mean():
     torch.testing.assert_close(sampled.prediction, net.predictor(x, z))
 
 
-def test_residual_angle_option_adds_the_last_angle():
-    config = NetworkConfig(**{**SMALL.__dict__, "residual_angle": True})
-    plain, residual = network(), network(config)
-    x, _ = windows(4)
+def test_residual_output_starts_as_constant_velocity_and_corrects_it():
+    config = NetworkConfig(**{**SMALL.__dict__, "output": "residual", "residual_scale": 0.05})
+    residual = network(config)
+    x, y = windows(4)
     z = torch.randn(SMALL.latent_dim)
-    torch.testing.assert_close(residual.predictor(x, z), plain.predictor(x, z) + x[:, -1, 0])
+    cv = 2 * x[:, -1, 0] - x[:, -2, 0]
+    # Untrained it is the constant-velocity forecast: the MLP's last layer is zero.
+    torch.testing.assert_close(residual.predictor(x, z), cv)
+    with torch.no_grad():
+        for p in residual.predictor.parameters():
+            p.uniform_(-0.3, 0.3, generator=torch.Generator().manual_seed(3))
+    plain = network(SMALL).predictor
+    plain.load_state_dict(residual.predictor.state_dict())
+    torch.testing.assert_close(residual.predictor(x, z), cv + 0.05 * plain(x, z))
+    # The loss measures errors in residual_scale units; mse stays in the angle's.
+    output = residual(x, *windows(5, seed=9))
+    parts = task_loss(output, y, SMALL.beta, config.error_scale)
+    mse = torch.mean((output.prediction - y).square())
+    torch.testing.assert_close(parts.mse, mse)
+    torch.testing.assert_close(parts.total, mse / 0.05**2 + SMALL.beta * parts.kl)
+    with pytest.raises(ValueError, match=r"network\.output"):
+        NetworkConfig(output="velocity")
 
 
 def test_initialisation_comes_from_the_generator_alone():

@@ -44,6 +44,10 @@ META_TRAIN_INPUTS = {
         if partition == "meta_train"
     ],
     "store": MLFLOW_READY,
+    # The Hydra config tree: an edit there (a network option, a rate) retrains.
+    "train_config": sorted(
+        path.relative_to(REPO).as_posix() for path in (REPO / "config" / "train").rglob("*.yaml")
+    ),
 }
 TRAIN_APP = f"{sys.executable} -m exoadapt.meta.train"
 TRAIN_SHELL = (
@@ -126,3 +130,37 @@ rule sweep:
         "output.checkpoint_dir={params.checkpoints} "
         "sweep_output.model_path={output.model} sweep_output.summary_path={output.summary} "
         "> {log} 2>&1"
+
+
+# Evaluation: the meta-learned and the pretrained networks against the baselines on the
+# evaluation partition (exoadapt.evaluation); logged to MLflow experiment evaluation.
+EVALUATION_OUTPUTS = {
+    "per_trajectory": "results/evaluation/per_trajectory.csv",
+    "table": "results/evaluation/errors.csv",
+    "summary": "results/evaluation/summary.json",
+    "figure": "results/figures/evaluation.png",
+}
+
+
+rule evaluate:
+    input:
+        manifest=f"{DATASET_ROOT}/manifest.json",
+        shards=[
+            shard_path(DATASET_ROOT, partition, task).as_posix()
+            for partition, task in DATASET_SHARDS
+            if partition == "evaluation"
+        ],
+        meta_model=META_TRAIN_OUTPUTS["model"],
+        pretrain_model=PRETRAIN_OUTPUTS["model"],
+        store=MLFLOW_READY,
+    output:
+        **EVALUATION_OUTPUTS,
+    params:
+        settings=config["evaluation"],
+        seed=config["seed"],
+        dpi=config["figures"]["dpi"],
+    log:
+        "results/logs/train/evaluate.log",
+    threads: 1
+    script:
+        "../scripts/evaluate.py"

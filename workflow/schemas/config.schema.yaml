@@ -291,6 +291,61 @@ properties:
         default: meta_training
         description: >
           the Hydra experiment (config/train/experiment/) of rules meta_train and pretrain
+  evaluation:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      rule evaluate (exoadapt.evaluation): the meta-learned network against its baselines on
+      the evaluation partition, after 0 .. max_steps adaptation steps on each trajectory's
+      demonstration, at several forecast horizons
+    properties:
+      horizons_ms:
+        type: array
+        items: { type: integer, minimum: 1 }
+        minItems: 1
+        default: [10, 50, 100, 200]
+        description: forecast horizons, each a whole number of samples at retarget.rate_hz
+      max_steps: { type: integer, minimum: 0, maximum: 100, default: 10 }
+      support_windows:
+        type: integer
+        minimum: 1
+        default: 128
+        description: demonstration windows the adaptation reads per trajectory (evenly spaced)
+      query_starts:
+        type: integer
+        minimum: 1
+        default: 64
+        description: scoring windows per trajectory (evenly spaced over its query part)
+      confidence: { type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95 }
+      scratch_steps:
+        type: integer
+        minimum: 1
+        default: 300
+        description: Adam steps of the train-from-scratch baseline on the demonstration
+      scratch_lr: { type: number, exclusiveMinimum: 0, default: 0.001 }
+      chunk:
+        type: integer
+        minimum: 1
+        default: 64
+        description: trajectories adapted together (bounds memory, not results)
+      headline_protocol:
+        type: string
+        enum: [seen_task_unseen_user, unseen_task_seen_user, unseen_task_unseen_user]
+        default: unseen_task_unseen_user
+      headline_steps: { type: integer, minimum: 0, default: 5 }
+      headline_horizon_ms: { type: integer, minimum: 1, default: 100 }
+      promp:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: the ProMP-conditioning baseline (exoadapt.evaluation.primitives)
+        properties:
+          n_weights_per_dim: { type: integer, minimum: 2 }
+          observation_var: { type: number, exclusiveMinimum: 0 }
+          stride: { type: integer, minimum: 1 }
+          max_segments: { type: integer, minimum: 1 }
+          relative: { type: boolean, description: 'offset segments by their last observed angle' }
   figures:
     type: object
     additionalProperties: false

@@ -8,4 +8,5 @@ dilations: [1, 4]
 mlp_hidden: [64, 64]
 encoder_hidden: [64, 64]
 beta: 0.001
-residual_angle: false
+output: residual       # residual: a correction to constant velocity; angle: the paper's network
+residual_scale: 0.01   # normalised angle per unit of the MLP output, with output=residual

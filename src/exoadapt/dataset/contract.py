@@ -3,6 +3,12 @@
 - ``trajectories.parquet``: the long table of every kept elbow trajectory
   ``xi = {(q_k, dq_k)}`` at the dataset rate, one row per sample: ``TRAJECTORY_COLUMNS``.
   A trajectory is one arm of one retargeted clip (``trajectory`` = ``{source}/{clip}/{arm}``).
+  ``dq`` is causal, the backward difference ``(q_k - q_{k-1}) * rate_hz`` of the
+  trajectory's own angle: the network's input windows may hold only the past, as on the
+  exoskeleton, and the retargeted table's velocity is a centred derivative that looks ahead.
+  The table's first row has no past and is left out, so a trajectory has one sample fewer
+  than its retargeted table and its ``t`` starts at the table's second time
+  (``trajectories``).
 - ``shards/{partition}/{task}.parquet``: the same rows for one task and partition, with
   ``split`` (support or query) and ``protocol`` (see ``PROTOCOLS``): ``SHARD_COLUMNS``.
   ``k`` stays the trajectory's sample number; where a trajectory is split in time the gap
@@ -48,7 +54,7 @@ TRAJECTORY_COLUMNS: dict[str, str] = {
     "k": "int32",  # sample index in the trajectory, from 0
     "t": "float64",  # s, from the clip's start
     "q": "float64",  # elbow flexion, rad (0 = straight)
-    "dq": "float64",  # elbow flexion velocity, rad/s
+    "dq": "float64",  # causal elbow flexion velocity (q_k - q_{k-1}) * rate, rad/s
 }
 SHARD_COLUMNS: dict[str, str] = {**TRAJECTORY_COLUMNS, "split": "string", "protocol": "string"}
 SORT_KEYS = ["trajectory", "k"]

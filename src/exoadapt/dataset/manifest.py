@@ -25,15 +25,15 @@ from exoadapt.dataset.trajectories import DROP_REASONS, Dropped
 from exoadapt.errors import InputError
 from exoadapt.io import atomic_write_text
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: dq is the causal backward difference (1: centred)
 MANIFEST_NAME = "manifest.json"
 TRAJECTORIES_NAME = "trajectories.parquet"
 
 DROP_RULE_TEXT = {
     "no_task_label": "the clip has no task label, or one not in the task catalogue",
-    "nan": "some q or dq is not finite (unsolved retargeting frames); never trimmed",
+    "nan": "some q is not finite (unsolved retargeting frames); never trimmed",
     "too_short": "fewer than min_samples samples",
-    "implausible_velocity": "some |dq| above max_velocity_rad_s (a retargeting artefact)",
+    "implausible_velocity": "some |dq| (backward difference of q) above max_velocity_rad_s",
 }
 SPLIT_RULE_TEXT = {
     "summary": (

@@ -3,15 +3,28 @@ did not make it with the reason why.
 
 A trajectory ``xi = {(q_k, dq_k)}`` is one arm of one clip, at the retargeted tables' rate:
 only the arms the performer used (``arms_performed`` where the clip records it, as the
-synthetic library does for handedness; otherwise the task's arms). A trajectory is dropped,
-never trimmed or repaired, when
+synthetic library does for handedness; otherwise the task's arms).
+
+``q`` is the retargeted elbow angle. ``dq`` is its *causal* velocity, the backward
+difference ``dq_k = (q_k - q_{k-1}) * rate_hz`` (``causal_velocity``), not the retargeted
+table's velocity column: that one is a centred Savitzky-Golay derivative, which looks half
+its window (about 0.1 s) into the future. The network predicts the angle ahead from windows
+of (q, dq), and on the exoskeleton only past samples exist, so its input may hold nothing
+that depends on a later sample. The table's first row has no sample before it and gives no
+dq: a trajectory starts at the table's second row, ``k`` counting from 0 there and ``t``
+the table's own times (so one sample fewer than the table).
+
+A trajectory is dropped, never trimmed or repaired, when
 
 - ``no_task_label``: the clip has no task, or one not in the catalogue (every arm of it);
-- ``nan``: any q or dq is not finite (an unsolved frame of the retargeting);
-- ``too_short``: fewer than ``min_samples`` samples;
+- ``nan``: any q of the table is not finite, the first row (which the first dq reads)
+  included: an unsolved frame of the retargeting;
+- ``too_short``: fewer than ``min_samples`` samples (those kept, after the first row);
 - ``implausible_velocity``: some |dq| above ``max_velocity_rad_s`` (see settings).
 
 The first rule that applies is the reason; each comes with a detail that says the numbers.
+The angle is checked for NaN before any dq is looked at, so an unsolved frame is reported
+as ``nan`` at its own time, never as the velocity its difference would give.
 """
 
 from __future__ import annotations
@@ -85,29 +98,40 @@ def check_rate(table: pd.DataFrame, rate_hz: float, label: str) -> None:
         )
 
 
+def causal_velocity(q: np.ndarray, rate_hz: float) -> np.ndarray:
+    """The backward difference ``(q[k] - q[k - 1]) * rate_hz`` for k = 1 .. len(q) - 1: one
+    value fewer than ``q``, each from that sample and the one before it only. A NaN angle
+    makes both differences that read it NaN."""
+    q = np.asarray(q, dtype=float)
+    return np.diff(q) * rate_hz
+
+
 def quality_problem(
-    q: np.ndarray, dq: np.ndarray, t: np.ndarray, settings: DatasetSettings
+    q: np.ndarray, t: np.ndarray, settings: DatasetSettings
 ) -> tuple[str, str] | None:
-    """(reason, detail) for a trajectory that must be dropped, or None to keep it."""
-    bad = ~(np.isfinite(q) & np.isfinite(dq))
+    """(reason, detail) for a trajectory that must be dropped, or None to keep it. ``q`` and
+    ``t`` are the table's whole columns: the trajectory is their samples from the second on,
+    with ``causal_velocity(q)`` as its dq."""
+    bad = ~np.isfinite(q)
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         return (
             "nan",
             f"{int(bad.sum())} of {len(q)} samples not finite, the first at t={t[first]:.2f} s",
         )
-    if len(q) < settings.min_samples:
+    samples = max(len(q) - 1, 0)
+    if samples < settings.min_samples:
         return (
             "too_short",
-            f"{len(q)} samples ({len(q) / settings.rate_hz:.2f} s), fewer than "
+            f"{samples} samples ({samples / settings.rate_hz:.2f} s), fewer than "
             f"min_samples {settings.min_samples}",
         )
-    speed = np.abs(dq)
+    speed = np.abs(causal_velocity(q, settings.rate_hz))
     fastest = int(np.argmax(speed))
     if speed[fastest] > settings.max_velocity_rad_s:
         return (
             "implausible_velocity",
-            f"|dq| {speed[fastest]:.2f} rad/s at t={t[fastest]:.2f} s exceeds "
+            f"|dq| {speed[fastest]:.2f} rad/s at t={t[1:][fastest]:.2f} s exceeds "
             f"max_velocity_rad_s {settings.max_velocity_rad_s:g}",
         )
     return None
@@ -134,11 +158,12 @@ def clip_trajectories(
     for arm in performed_arms(meta, task.sides, label):
         trajectory = f"{label}/{arm}"
         q = table[f"elbow_{arm}_rad"].to_numpy(dtype=float)
-        dq = table[f"elbow_{arm}_velocity_rad_s"].to_numpy(dtype=float)
-        problem = quality_problem(q, dq, t, settings)
+        problem = quality_problem(q, t, settings)
         if problem is not None:
             dropped.append(Dropped(trajectory, label, arm, *problem))
             continue
+        # The first row only serves the first difference: the trajectory starts after it.
+        dq = causal_velocity(q, settings.rate_hz)
         kept.append(
             pd.DataFrame(
                 {
@@ -148,9 +173,9 @@ def clip_trajectories(
                     "performer": meta.performer,
                     "clip": label,
                     "arm": arm,
-                    "k": np.arange(len(q), dtype=np.int32),
-                    "t": t,
-                    "q": q,
+                    "k": np.arange(len(dq), dtype=np.int32),
+                    "t": t[1:],
+                    "q": q[1:],
                     "dq": dq,
                 }
             )

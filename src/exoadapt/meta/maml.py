@@ -156,7 +156,7 @@ def loss_at(
 ) -> LossParts:
     """One task's loss on (x, y), the encoder reading the support set, at ``params``."""
     output = functional_call(network, dict(params), (x, support_x, support_y, noise))
-    return task_loss(output, y, network.config.beta)
+    return task_loss(output, y, network.config.beta, network.config.error_scale)
 
 
 def _rate(rates: float | torch.Tensor, step: int, index: int) -> float | torch.Tensor:

@@ -41,7 +41,7 @@ def loop_meta_gradient(
 
         def loss(current: Mapping[str, torch.Tensor], x, y, z_noise, sx=sx, sy=sy):
             output = torch.func.functional_call(network, dict(current), (x, sx, sy, z_noise))
-            return task_loss(output, y, network.config.beta).total
+            return task_loss(output, y, network.config.beta, network.config.error_scale).total
 
         current = dict(params)
         query_losses = []
@@ -77,7 +77,7 @@ def higher_meta_backward(
 
     tasks, steps = noise.shape[0], noise.shape[1]
     inner_optimiser = torch.optim.SGD(network.parameters(), lr=inner_lr)
-    beta = network.config.beta
+    beta, scale = network.config.beta, network.config.error_scale
     meta_loss = 0.0
     for task in range(tasks):
         sx, sy = batch.support_x[task], batch.support_y[task]
@@ -85,10 +85,10 @@ def higher_meta_backward(
             network, inner_optimiser, copy_initial_weights=False, track_higher_grads=True
         ) as (functional, differentiable):
             for step in range(steps):
-                support = task_loss(functional(sx, sx, sy, noise[task, step, 0]), sy, beta)
+                support = task_loss(functional(sx, sx, sy, noise[task, step, 0]), sy, beta, scale)
                 differentiable.step(support.total)
             output = functional(batch.query_x[task], sx, sy, noise[task, steps - 1, 1])
-            query = task_loss(output, batch.query_y[task], beta).total / tasks
+            query = task_loss(output, batch.query_y[task], beta, scale).total / tasks
             query.backward()
         meta_loss += float(query.detach())
     return meta_loss

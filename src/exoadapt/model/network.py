@@ -24,7 +24,23 @@ step sees ``receptive_field = 1 + (kernel - 1) * sum(dilations)`` samples back: 
 default kernel 5 and dilations (1, 4) that is 21, so it covers the whole 20-sample window,
 every offset 0..20 without gaps (the second dilation, 4, is within the first layer's span
 of 5 samples).
-``h2`` is flattened (channels x window), concatenated with z, and an MLP gives the angle.
+``h2`` is flattened (channels x window), concatenated with z, and an MLP gives the angle
+(``output="angle"``, the paper's network).
+
+``output="residual"`` keeps that whole network but reads its MLP's output ``f`` as a
+small correction to the constant-velocity forecast:
+
+    q_next = 2 q_last - q_prev + residual_scale * f(x, z)
+
+(``q_last - q_prev`` is exactly dq_last / rate in normalised units, the dataset's dq
+being the backward difference, so no constant of the data enters the network.) The MLP's
+last layer starts at zero, so an untrained network is the constant-velocity baseline and
+training learns what it misses (acceleration, the task's shape). The loss then measures
+errors in ``residual_scale`` units (``error_scale``): at 100 Hz one-step errors are ~1e-3
+of the angle's spread, and measured in the angle's own unit their squares (~1e-6) would
+be drowned by the KL term and give the inner loop's plain gradient steps almost nothing
+to move on. (A learned linear forecast from the whole window was tried first: its
+curvature on fast tasks, |dq| up to 13 standard deviations, made alpha = 0.01 diverge.)
 (Flattened, the MLP sees every time step anyway; the receptive field says how much of the
 window one convolutional feature summarises.)
 
@@ -56,6 +72,7 @@ from torch.nn import functional as F
 from exoadapt.dataset.windows import WindowSpec
 
 FEATURES = 2  # (q, dq) per sample
+OUTPUTS = ("angle", "residual")
 
 
 @dataclass(frozen=True)
@@ -71,9 +88,10 @@ class NetworkConfig:
     mlp_hidden: tuple[int, ...] = (64, 64)  # predictor MLP after [h2 flattened, z]
     encoder_hidden: tuple[int, ...] = (64, 64)  # per-example MLP of the task encoder
     beta: float = 1e-3  # weight of the KL term
-    # Predict the change from the window's last angle and add it back (q_last + f(x, z)),
-    # rather than the angle itself. Off: the paper's network.
-    residual_angle: bool = False
+    # What the MLP's output means (see the module docstring): "angle", the paper's network,
+    # or "residual", a correction of residual_scale per unit to a linear forecast.
+    output: str = "angle"
+    residual_scale: float = 0.01  # normalised angle per unit of MLP output ("residual")
 
     def __post_init__(self) -> None:
         sizes = {
@@ -94,6 +112,18 @@ class NetworkConfig:
             raise ValueError("network hidden sizes must be at least 1")
         if not (math.isfinite(self.beta) and self.beta >= 0):
             raise ValueError(f"network.beta must be finite and non-negative, got {self.beta}")
+        if self.output == "residual" and self.window < 2:
+            raise ValueError("network.output=residual needs a window of at least 2 samples")
+        if self.output not in OUTPUTS:
+            raise ValueError(f"network.output must be one of {OUTPUTS}, got {self.output!r}")
+        if not (math.isfinite(self.residual_scale) and self.residual_scale > 0):
+            raise ValueError(f"network.residual_scale must be positive, got {self.residual_scale}")
+
+    @property
+    def error_scale(self) -> float:
+        """The unit the loss measures errors in: the MLP's own for "residual" (so that its
+        gradients are of order one however small the corrections), 1 for "angle"."""
+        return self.residual_scale if self.output == "residual" else 1.0
 
     @property
     def receptive_field(self) -> int:
@@ -165,7 +195,8 @@ class Predictor(nn.Module):
         self.join_h = nn.Linear(channels * config.window, sizes[0], bias=False)
         self.join_z = nn.Linear(config.latent_dim, sizes[0])
         self.head = _mlp(sizes)  # the rest of the MLP (empty without hidden layers)
-        self.residual_angle = config.residual_angle
+        self.residual = config.output == "residual"
+        self.residual_scale = config.residual_scale
 
     def _causal(self, conv: nn.Conv1d, h: torch.Tensor, pad: int) -> torch.Tensor:
         return conv(F.pad(h, (pad, 0)))
@@ -180,8 +211,10 @@ class Predictor(nn.Module):
         joined = self.join_h(self.features(x).flatten(1)) + self.join_z(z)
         if len(self.head):
             joined = self.head(F.relu(joined))
-        angle = joined.squeeze(1)
-        return x[:, -1, 0] + angle if self.residual_angle else angle
+        out = joined.squeeze(1)
+        if not self.residual:
+            return out
+        return 2 * x[:, -1, 0] - x[:, -2, 0] + self.residual_scale * out
 
 
 class TaskNetwork(nn.Module):
@@ -225,6 +258,15 @@ def initialise(module: nn.Module, generator: torch.Generator | None) -> None:
                 layer.weight.uniform_(-bound, bound, generator=generator)
                 if layer.bias is not None:
                     layer.bias.uniform_(-bound, bound, generator=generator)
+        for predictor in (m for m in module.modules() if isinstance(m, Predictor)):
+            if predictor.residual:
+                # Start as constant velocity: the correction's last layer at zero (the
+                # hidden layers keep their random weights, so it learns from there).
+                last = predictor.head[-1] if len(predictor.head) else predictor.join_z
+                last.weight.zero_()
+                last.bias.zero_()
+                if last is predictor.join_z:
+                    predictor.join_h.weight.zero_()
 
 
 def kl_to_standard_normal(mean: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
@@ -232,10 +274,14 @@ def kl_to_standard_normal(mean: torch.Tensor, logvar: torch.Tensor) -> torch.Ten
     return 0.5 * torch.sum(mean.square() + logvar.exp() - 1.0 - logvar, dim=-1)
 
 
-def task_loss(output: TaskOutput, target: torch.Tensor, beta: float) -> LossParts:
+def task_loss(
+    output: TaskOutput, target: torch.Tensor, beta: float, error_scale: float = 1.0
+) -> LossParts:
+    """``mse`` on the normalised angle; ``total`` = mse / error_scale^2 + beta KL (the
+    network's ``config.error_scale``: the errors in the unit the network corrects in)."""
     mse = torch.mean((output.prediction - target).square())
     kl = kl_to_standard_normal(output.mean, output.logvar)
-    return LossParts(mse + beta * kl, mse, kl)
+    return LossParts(mse / error_scale**2 + beta * kl, mse, kl)
 
 
 def parameter_count(module: nn.Module) -> int:

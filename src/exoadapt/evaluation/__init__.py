@@ -1,0 +1,1 @@
+"""Evaluation of the trained networks against baselines (DESIGN section 5)."""

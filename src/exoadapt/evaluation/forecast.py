@@ -1,0 +1,175 @@
+"""Forecasts of the elbow angle 1 .. H samples ahead, by the network and by the simple
+baselines, batched over trajectories (DESIGN section 5, "Evaluation protocol").
+
+The network predicts one step; longer horizons are autoregressive: the predicted angle
+becomes the window's newest sample and its velocity is the backward difference
+``(q_next - q_last) * rate``, the dataset's own definition of dq (causal), so a rolled
+window is built exactly like a recorded one. z is the posterior mean given the
+demonstration, computed once per trajectory with the (adapted) encoder; the query never
+reaches the encoder.
+
+Adaptation (``adaptation_path``) is the deployment rule of ``exoadapt.meta.maml.adapt``:
+plain gradient steps on the demonstration's windows, z at the posterior mean, the model's
+inner rates; the parameters after every step 0 .. K are returned so that one pass scores
+the whole curve. It is ``inner_loop`` itself, vmapped over trajectories.
+
+Training from scratch (``scratch_parameters``): the same network, freshly initialised
+from the seed, trained on the demonstration alone with Adam (full batch), each
+trajectory its own network; vmapped the same way, Adam written out as a pure update.
+
+Baselines without parameters: zero-order hold (``q_{t+h} = q_t``) and constant velocity
+(``q_{t+h} = q_t + h dq_t / rate``, with the window's last, causal, dq).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from torch.func import grad, vmap
+
+from exoadapt.dataset.windows import Normalisation
+from exoadapt.meta.checkpoint import ModelFile
+from exoadapt.meta.maml import Params, adapted_names, encode, inner_loop, loss_at, predict
+from exoadapt.model.network import TaskNetwork
+
+Step = Callable[[torch.Tensor], torch.Tensor]  # (..., window, 2) -> (...,) normalised angle
+
+
+@dataclass(frozen=True)
+class NetworkModel:
+    """A trained network ready to adapt: its parameters and the inner-loop rule."""
+
+    network: TaskNetwork
+    params: Params
+    names: tuple[str, ...]  # adapted parameter names
+    rates: float | torch.Tensor  # alpha, or (K, len(names)) learned rates
+
+    @classmethod
+    def of(cls, model: ModelFile) -> NetworkModel:
+        network = model.network()
+        params = {name: value.detach() for name, value in network.named_parameters()}
+        rates = model.inner_lrs if model.inner_lrs is not None else model.maml_config.inner_lr
+        return cls(network, params, adapted_names(network, model.maml_config.adapted), rates)
+
+
+def rollout(
+    step: Step, x: torch.Tensor, steps: int, normalisation: Normalisation, rate_hz: float
+) -> torch.Tensor:
+    """(..., steps) angles in rad, 1 .. steps samples after the windows x (..., window, 2)."""
+    window = x
+    last_rad = normalisation.angle_rad(x[..., -1, 0])
+    ahead = []
+    for _ in range(steps):
+        next_normalised = step(window)
+        next_rad = normalisation.angle_rad(next_normalised)
+        velocity = (next_rad - last_rad) * rate_hz
+        sample = torch.stack(
+            [next_normalised, (velocity - normalisation.dq_mean) / normalisation.dq_std], dim=-1
+        ).to(window.dtype)
+        window = torch.cat([window[..., 1:, :], sample.unsqueeze(-2)], dim=-2)
+        ahead.append(next_rad)
+        last_rad = next_rad
+    return torch.stack(ahead, dim=-1)
+
+
+def zero_order_hold(x: torch.Tensor, steps: int, normalisation: Normalisation) -> torch.Tensor:
+    last = normalisation.angle_rad(x[..., -1, 0])
+    return last.unsqueeze(-1).expand(*last.shape, steps)
+
+
+def constant_velocity(
+    x: torch.Tensor, steps: int, normalisation: Normalisation, rate_hz: float
+) -> torch.Tensor:
+    last = normalisation.angle_rad(x[..., -1, 0])
+    velocity = x[..., -1, 1] * normalisation.dq_std + normalisation.dq_mean
+    ahead = torch.arange(1, steps + 1, dtype=x.dtype) / rate_hz
+    return last.unsqueeze(-1) + velocity.unsqueeze(-1) * ahead
+
+
+def batched(params: Params, trajectories: int) -> Params:
+    """One copy of ``params`` per trajectory, (M, ...) each."""
+    return {
+        name: value.expand(trajectories, *value.shape).clone() for name, value in params.items()
+    }
+
+
+def adaptation_path(
+    model: NetworkModel, support_x: torch.Tensor, support_y: torch.Tensor, steps: int
+) -> list[Params]:
+    """Per-trajectory parameters after 0 .. ``steps`` adaptation steps on the
+    demonstrations (support_x (M, S, window, 2), support_y (M, S)); each (M, ...)."""
+    trajectories = support_x.shape[0]
+    path = [batched(model.params, trajectories)]
+    if steps == 0:
+        return path
+
+    def one(sx: torch.Tensor, sy: torch.Tensor) -> list[Params]:
+        adapted, _ = inner_loop(
+            model.network, model.params, model.names, model.rates, sx, sy, None, steps
+        )
+        return adapted
+
+    with torch.no_grad():  # torch.func.grad still differentiates; no graph to the weights
+        adapted = vmap(one, randomness="error")(support_x, support_y)
+    path.extend({name: value.detach() for name, value in p.items()} for p in adapted)
+    return path
+
+
+def network_forecast(
+    network: TaskNetwork,
+    params: Params,
+    support_x: torch.Tensor,
+    support_y: torch.Tensor,
+    query_x: torch.Tensor,
+    steps: int,
+    normalisation: Normalisation,
+    rate_hz: float,
+) -> torch.Tensor:
+    """(M, Q, steps) rad: each trajectory's network (params (M, ...)) rolled out from its
+    query windows (M, Q, window, 2), z from its demonstration."""
+    with torch.no_grad():
+        mean, _ = vmap(lambda p, sx, sy: encode(network, p, sx, sy))(params, support_x, support_y)
+        step_all = vmap(lambda p, x, z: predict(network, p, x, z))
+        return rollout(
+            lambda window: step_all(params, window, mean), query_x, steps, normalisation, rate_hz
+        )
+
+
+def scratch_parameters(
+    network: TaskNetwork,
+    initial: Params,
+    support_x: torch.Tensor,
+    support_y: torch.Tensor,
+    steps: int,
+    lr: float,
+    betas: tuple[float, float] = (0.9, 0.999),
+    eps: float = 1e-8,
+) -> Params:
+    """Per-trajectory parameters (M, ...) after ``steps`` Adam steps on the network loss
+    (z at the posterior mean) over each trajectory's demonstration, from ``initial``."""
+
+    def loss(p: Params, sx: torch.Tensor, sy: torch.Tensor) -> torch.Tensor:
+        return loss_at(network, p, sx, sy, sx, sy, None).total
+
+    gradient = vmap(grad(loss))
+    params = batched(initial, support_x.shape[0])
+    first = {name: torch.zeros_like(value) for name, value in params.items()}
+    second = {name: torch.zeros_like(value) for name, value in params.items()}
+    with torch.no_grad():
+        for step in range(1, steps + 1):
+            grads = gradient(params, support_x, support_y)
+            for name, g in grads.items():
+                first[name] = betas[0] * first[name] + (1 - betas[0]) * g
+                second[name] = betas[1] * second[name] + (1 - betas[1]) * g.square()
+                corrected = first[name] / (1 - betas[0] ** step)
+                scale = (second[name] / (1 - betas[1] ** step)).sqrt() + eps
+                params[name] = params[name] - lr * corrected / scale
+    return params
+
+
+def initial_parameters(network: TaskNetwork, seed: int) -> Params:
+    """Fresh weights of ``network``'s shape from ``seed`` (the scheme of ``TaskNetwork``)."""
+    fresh = TaskNetwork(network.config, torch.Generator().manual_seed(seed))
+    return {name: value.detach() for name, value in fresh.named_parameters()}

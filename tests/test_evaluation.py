@@ -1,0 +1,425 @@
+"""The evaluation: cutting the evaluation set, rollouts and baselines, batched adaptation
+and training from scratch against their one-trajectory references, the statistics, and
+the whole rule's files and MLflow run on a tiny dataset."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from scipy import stats
+
+from exoadapt.dataset.contract import SHARD_COLUMNS
+from exoadapt.dataset.windows import Normalisation
+from exoadapt.errors import InputError
+from exoadapt.evaluation.data import build_evaluation_set, evenly_spaced
+from exoadapt.evaluation.forecast import (
+    NetworkModel,
+    adaptation_path,
+    constant_velocity,
+    initial_parameters,
+    network_forecast,
+    rollout,
+    scratch_parameters,
+    zero_order_hold,
+)
+from exoadapt.evaluation.pipeline import EvaluationFiles, run_evaluation
+from exoadapt.evaluation.primitives import ProMPSettings
+from exoadapt.evaluation.report import headline, summarise
+from exoadapt.evaluation.run import PER_TRAJECTORY_COLUMNS
+from exoadapt.evaluation.settings import EvaluationSettings
+from exoadapt.evaluation.statistics import mean_interval, unit_means
+from exoadapt.meta.checkpoint import ModelFile, write_model_file
+from exoadapt.meta.maml import MAML, MAMLConfig, adapt, loss_at
+from exoadapt.model.network import NetworkConfig
+from exoadapt.tracking.runs import Store
+from exoadapt.tracking.store import StoreLayout, initialise_store, write_store_record
+
+NORM = Normalisation(q_mean=1.0, q_std=0.4, dq_mean=0.0, dq_std=2.0)
+RATE = 100.0
+SMALL = NetworkConfig(window=8, latent_dim=4, conv_channels=3, mlp_hidden=(8,), encoder_hidden=(8,))
+SMALL_MAML = MAMLConfig(tasks_per_batch=2, support_windows=6, query_windows=6, inner_steps=2)
+
+
+def trajectory(
+    performer: str, task: str, arm: str, protocol: str, length: int, frequency: float = 0.7
+) -> pd.DataFrame:
+    """A sinusoid split in time like the dataset's evaluation trajectories: the support
+    first, a gap, then the query; dq the backward difference."""
+    k = np.arange(length)
+    phase = (sum(map(ord, performer + task + arm)) % 17) / 3.0
+    q_full = 1.0 + 0.5 * np.sin(2 * np.pi * frequency * np.arange(length + 1) / RATE + phase)
+    q, dq = q_full[1:], np.diff(q_full) * RATE
+    support_end, gap = length // 2, 9
+    split = np.where(k < support_end, "support", "query")
+    keep = (k < support_end) | (k >= support_end + gap)
+    clip = f"synthetic/{performer}-{task}-00"
+    frame = pd.DataFrame(
+        {
+            "trajectory": f"{clip}/{arm}",
+            "task": task,
+            "category": "gesture",
+            "performer": performer,
+            "clip": clip,
+            "arm": arm,
+            "k": k,
+            "t": k / RATE,
+            "q": q,
+            "dq": dq,
+            "split": split,
+            "protocol": protocol,
+        }
+    )
+    return frame[keep].astype(SHARD_COLUMNS)
+
+
+def evaluation_shards(long: int = 160) -> dict[str, pd.DataFrame]:
+    parts = {
+        "reach": [
+            trajectory("S01", "reach", "right", "seen_task_unseen_user", long),
+            trajectory("S01", "reach", "left", "seen_task_unseen_user", long),
+            trajectory("S02", "reach", "right", "seen_task_unseen_user", long),
+        ],
+        "wave": [
+            trajectory("S01", "wave", "right", "unseen_task_unseen_user", long, 1.3),
+            trajectory("S02", "wave", "right", "unseen_task_unseen_user", long, 1.1),
+            trajectory("S03", "wave", "right", "unseen_task_unseen_user", long, 0.9),
+            trajectory("P01", "wave", "right", "unseen_task_seen_user", long, 1.2),
+            trajectory("P02", "wave", "right", "unseen_task_seen_user", long, 1.0),
+            # Too short a query for the longest horizon: left out, and listed.
+            trajectory("P03", "wave", "right", "unseen_task_seen_user", 40),
+        ],
+    }
+    return {task: pd.concat(frames, ignore_index=True) for task, frames in parts.items()}
+
+
+def test_evenly_spaced_positions():
+    np.testing.assert_array_equal(evenly_spaced(3, 5), [0, 2, 4])
+    np.testing.assert_array_equal(evenly_spaced(5, 5), np.arange(5))
+    np.testing.assert_array_equal(evenly_spaced(5, 2), [0, 1, 0, 1, 0])
+    with pytest.raises(ValueError):
+        evenly_spaced(3, 0)
+
+
+def test_the_evaluation_set_cuts_support_and_query_apart():
+    shards = evaluation_shards()
+    data = build_evaluation_set(
+        shards, NORM, window=8, max_horizon=20, support_windows=12, query_starts=5, rate_hz=RATE
+    )
+    names = [info.trajectory for info in data.trajectories]
+    assert names == sorted(names) and len(names) == 8
+    assert data.excluded == (
+        (
+            "synthetic/P03-wave-00/right",
+            "query part shorter than one window and the longest horizon (28 samples)",
+        ),
+    )
+    assert data.support_x.shape == (8, 12, 8, 2) and data.query_x.shape == (8, 5, 8, 2)
+    assert data.future_rad.shape == (8, 5, 20)
+    frame = pd.concat(shards.values())
+    one = frame[frame["trajectory"] == names[0]].sort_values("k")
+    support = one[one["split"] == "support"]
+    query = one[one["split"] == "query"]
+    # Every demonstration angle is a support angle; every scored future angle is a query
+    # one, at the right distance after the window.
+    support_angles = NORM.angle_rad(data.support_x[0][..., 0].double()).numpy()
+    assert np.isin(np.round(support_angles, 5), np.round(support.q.to_numpy(), 5)).all()
+    np.testing.assert_allclose(data.support_q[0], support.q.to_numpy())
+    query_q = query.q.to_numpy()
+    first = NORM.angle_rad(data.query_x[0, 0, :, 0].double()).numpy()
+    np.testing.assert_allclose(first, query_q[:8], atol=1e-6)
+    np.testing.assert_allclose(data.future_rad[0, 0].numpy(), query_q[8:28], atol=1e-6)
+    last = data.future_rad[0, -1, -1].item()
+    assert last == pytest.approx(query_q[-1], abs=1e-6)  # the last start reaches the end
+    assert data.trajectories[0].unit == "P01/wave"
+
+
+def windows_of(q: np.ndarray) -> torch.Tensor:
+    """(N, W, 2) normalised windows of angle sequences q (N, W + 1): dq backward."""
+    dq = np.diff(q, axis=-1) * RATE
+    return torch.from_numpy(NORM.features(q[:, 1:], dq))
+
+
+def test_rollout_of_exact_one_step_rules_equals_the_closed_form_baselines():
+    rng = np.random.default_rng(0)
+    q = 1.0 + np.cumsum(rng.normal(0, 0.01, (6, 9)), axis=1)
+    x = windows_of(q)
+
+    def hold(window):
+        return window[..., -1, 0]
+
+    def extrapolate(window):  # constant velocity, one step, in normalised units
+        return 2 * window[..., -1, 0] - window[..., -2, 0]
+
+    torch.testing.assert_close(
+        rollout(hold, x, 7, NORM, RATE), zero_order_hold(x, 7, NORM), atol=1e-6, rtol=0
+    )
+    torch.testing.assert_close(
+        rollout(extrapolate, x, 7, NORM, RATE),
+        constant_velocity(x, 7, NORM, RATE),
+        atol=1e-5,
+        rtol=0,
+    )
+
+
+def test_rolled_windows_carry_the_backward_difference_velocity():
+    seen = []
+
+    def step(window):
+        seen.append(window.clone())
+        return window[..., -1, 0] + 0.1  # normalised: +0.04 rad per step
+
+    x = windows_of(np.linspace(1.0, 1.2, 9)[None])
+    rollout(step, x, 3, NORM, RATE)
+    rolled = seen[-1][0]
+    velocity = rolled[-1, 1] * NORM.dq_std + NORM.dq_mean
+    assert float(velocity) == pytest.approx(0.1 * NORM.q_std * RATE, rel=1e-5)
+    torch.testing.assert_close(rolled[:-2], x[0, 2:])  # the window slid by the steps taken
+
+
+@pytest.fixture(scope="module")
+def learner() -> MAML:
+    return MAML(SMALL, SMALL_MAML, seed=3)
+
+
+def demos(count: int = 3, windows: int = 6):
+    generator = torch.Generator().manual_seed(5)
+    x = torch.randn(count, windows, SMALL.window, 2, generator=generator) * 0.3
+    y = torch.randn(count, windows, generator=generator) * 0.3
+    return x, y
+
+
+def test_the_batched_adaptation_path_is_deployment_adapt_per_trajectory(learner):
+    model = NetworkModel.of(ModelFile.of(learner))
+    sx, sy = demos()
+    path = adaptation_path(model, sx, sy, 3)
+    assert len(path) == 4
+    for trajectory in range(3):
+        for steps in (0, 1, 3):
+            alone = adapt(
+                learner.network,
+                model.params,
+                sx[trajectory],
+                sy[trajectory],
+                steps=steps,
+                rates=model.rates,
+            )
+            for name, value in alone.items():
+                torch.testing.assert_close(
+                    path[steps][name][trajectory], value, atol=1e-6, rtol=1e-5
+                )
+
+
+def test_scratch_training_is_adam_on_each_demonstration_alone(learner):
+    sx, sy = demos(2)
+    start = initial_parameters(learner.network, seed=11)
+    batched = scratch_parameters(learner.network, start, sx, sy, steps=4, lr=0.01)
+    for trajectory in range(2):
+        params = {k: v.clone().requires_grad_(True) for k, v in start.items()}
+        optimiser = torch.optim.Adam(params.values(), lr=0.01)
+        for _ in range(4):
+            optimiser.zero_grad()
+            s_x, s_y = sx[trajectory], sy[trajectory]
+            loss_at(learner.network, params, s_x, s_y, s_x, s_y, None).total.backward()
+            optimiser.step()
+        for name, value in params.items():
+            torch.testing.assert_close(
+                batched[name][trajectory], value.detach(), atol=1e-5, rtol=1e-4
+            )
+    # Fresh weights come from the seed alone.
+    again = initial_parameters(learner.network, seed=11)
+    assert all(torch.equal(start[k], again[k]) for k in start)
+
+
+def test_the_network_forecast_reads_no_query_target(learner):
+    model = NetworkModel.of(ModelFile.of(learner))
+    sx, sy = demos(2)
+    qx = torch.randn(2, 4, SMALL.window, 2, generator=torch.Generator().manual_seed(8))
+    params = adaptation_path(model, sx, sy, 1)[1]
+    forecast = network_forecast(model.network, params, sx, sy, qx, 5, NORM, RATE)
+    assert forecast.shape == (2, 4, 5)
+    # The first step is the network's own prediction; later steps read only the past.
+    changed = qx.clone()
+    changed[1] += 1.0
+    again = network_forecast(model.network, params, sx, sy, changed, 5, NORM, RATE)
+    torch.testing.assert_close(again[0], forecast[0])
+
+
+def test_intervals_are_student_t_over_unit_means():
+    values = np.array([1.0, 2.0, 4.0, 7.0])
+    interval = mean_interval(values, 0.95)
+    low, high = stats.t.interval(0.95, 3, loc=values.mean(), scale=stats.sem(values))
+    assert (interval.low, interval.high, interval.n) == (pytest.approx(low), pytest.approx(high), 4)
+    assert np.isnan(mean_interval([3.0], 0.95).low)
+    names, means = unit_means(np.array([1.0, 3.0, 5.0]), ["b", "a", "a"])
+    assert names == ("a", "b") and means.tolist() == [4.0, 1.0]
+
+
+def scores(meta_error: float) -> pd.DataFrame:
+    rows = []
+    for unit in ("S01/wave", "S02/wave", "S03/wave"):
+        wobble = 0.001 * int(unit[2])
+        for method, steps, error in (
+            ("meta", 5, meta_error + wobble),
+            ("pretrain_finetune", 5, 0.02 + wobble),
+            ("pretrain_finetune", 4, 0.0001),
+            ("scratch", 300, 0.03),
+            ("promp", 0, 0.025 + wobble),
+            ("zero_order_hold", 0, 0.05),
+            ("constant_velocity", 0, 0.015 - wobble),
+        ):
+            rows.append(
+                {
+                    "trajectory": f"{unit}/right",
+                    "unit": unit,
+                    "protocol": "unseen_task_unseen_user",
+                    "task": "wave",
+                    "performer": unit[:3],
+                    "arm": "right",
+                    "method": method,
+                    "steps": steps,
+                    "horizon_ms": 100,
+                    "rmse_rad": error,
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def test_the_headline_compares_paired_units_at_the_deployment_steps():
+    settings = EvaluationSettings()
+    won = headline(scores(0.005), settings)
+    assert won["meta_beats_every_baseline"] and won["meta_beats_every_baseline_ci"]
+    # pretrain + fine-tune is compared at the same 5 steps, not its better 4-step entry.
+    assert won["baselines"]["pretrain_finetune"]["steps"] == 5
+    assert won["baselines"]["scratch"]["steps"] == 300
+    lost = headline(scores(0.0175), settings)  # worse than constant velocity
+    assert not lost["meta_beats_every_baseline"]
+    assert not lost["baselines"]["constant_velocity"]["meta_lower_mean"]
+    assert lost["baselines"]["zero_order_hold"]["meta_lower_ci"]
+    table = summarise(scores(0.005), 0.95)
+    row = table[(table["method"] == "zero_order_hold")].iloc[0]
+    assert row["rmse_deg"] == pytest.approx(np.degrees(0.05)) and row["units"] == 3
+
+
+def test_settings_refuse_inconsistent_values():
+    with pytest.raises(ValueError, match="headline_horizon_ms"):
+        EvaluationSettings(horizons_ms=(10, 50), headline_horizon_ms=100)
+    with pytest.raises(ValueError, match="whole number of samples"):
+        EvaluationSettings(horizons_ms=(15, 100)).horizon_samples(100.0)
+    with pytest.raises(ValueError, match="headline_steps"):
+        EvaluationSettings(max_steps=3, headline_steps=5)
+
+
+# --- The rule's work, end to end -------------------------------------------------------
+TINY = EvaluationSettings(
+    horizons_ms=(10, 50, 100),
+    max_steps=2,
+    support_windows=8,
+    query_starts=4,
+    scratch_steps=3,
+    chunk=3,
+    headline_steps=1,
+    promp=ProMPSettings(),
+)
+
+
+@pytest.fixture
+def evaluation_inputs(tmp_path, write_meta_train_shards):
+    root = tmp_path / "dataset"
+    entries = write_meta_train_shards(root, evaluation_shards(), partition="evaluation")
+    manifest = {
+        "window": SMALL.window,
+        "horizon": 1,
+        "rate_hz": RATE,
+        "normalisation": {"q": {"mean": 1.0, "std": 0.4}, "dq": {"mean": 0.0, "std": 2.0}},
+        "shards": entries,
+    }
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    meta, pretrain = tmp_path / "meta.pt", tmp_path / "pretrain.pt"
+    write_model_file(meta, ModelFile.of(MAML(SMALL, SMALL_MAML, seed=1)))
+    write_model_file(pretrain, ModelFile.of(MAML(SMALL, SMALL_MAML, seed=2)))
+    layout = StoreLayout(
+        database=tmp_path / "mlflow/mlflow.db", artifact_root=tmp_path / "mlflow/a"
+    )
+    ready = tmp_path / "mlflow/store.ready"
+    write_store_record(initialise_store(layout, ["evaluation"]), ready)
+    return root, meta, pretrain, ready
+
+
+def files_under(out: Path, root: Path, meta: Path, pretrain: Path, ready: Path | None):
+    return EvaluationFiles(
+        dataset_dir=root,
+        meta_model=meta,
+        pretrain_model=pretrain,
+        per_trajectory=out / "per_trajectory.csv",
+        table=out / "errors.csv",
+        summary=out / "summary.json",
+        figure=out / "evaluation.png",
+        store_ready=ready,
+    )
+
+
+def test_the_rule_writes_its_tables_and_logs_them_to_mlflow(evaluation_inputs, tmp_path):
+    root, meta, pretrain, ready = evaluation_inputs
+    files = files_under(tmp_path / "one", root, meta, pretrain, ready)
+    document = run_evaluation(files, TINY, seed=7, dpi=60)
+    per_trajectory = pd.read_csv(files.per_trajectory)
+    assert tuple(per_trajectory.columns) == PER_TRAJECTORY_COLUMNS
+    # 8 scored trajectories x 3 horizons x (2 adapted methods x 3 step counts + 4 others)
+    assert len(per_trajectory) == 8 * 3 * (2 * 3 + 4)
+    assert np.isfinite(per_trajectory["rmse_rad"]).all()
+    table = pd.read_csv(files.table)
+    assert set(table["protocol"]) == {
+        "seen_task_unseen_user",
+        "unseen_task_seen_user",
+        "unseen_task_unseen_user",
+    }
+    unseen = table[(table["protocol"] == "unseen_task_unseen_user")]
+    assert (unseen["units"] == 3).all()
+    summary = json.loads(files.summary.read_text())
+    assert summary == json.loads(json.dumps(document))
+    assert summary["headline"]["units"] == 3 and summary["headline"]["steps"] == 1
+    assert summary["excluded"][0]["trajectory"] == "synthetic/P03-wave-00/right"
+    assert files.figure.stat().st_size > 0
+    store = Store.from_sentinel(ready)
+    (run,) = store.client().search_runs([store.experiment_id("evaluation")])
+    assert run.info.status == "FINISHED"
+    metrics = run.data.metrics
+    assert "rmse_deg/unseen_task_unseen_user/meta/100ms" in metrics
+    history = store.client().get_metric_history(
+        run.info.run_id, "rmse_deg/unseen_task_unseen_user/meta/100ms"
+    )
+    assert sorted(m.step for m in history) == [0, 1, 2]
+    artifacts = {a.path for a in store.client().list_artifacts(run.info.run_id)}
+    assert {"errors.csv", "per_trajectory.csv", "summary.json", "plots"} <= artifacts
+    # Reproducible: a rerun gives the same bytes.
+    again = files_under(tmp_path / "two", root, meta, pretrain, None)
+    run_evaluation(again, TINY, seed=7, dpi=60)
+    assert again.per_trajectory.read_bytes() == files.per_trajectory.read_bytes()
+    assert again.table.read_bytes() == files.table.read_bytes()
+
+
+def test_a_bad_model_file_is_named_and_leaves_no_output(evaluation_inputs, tmp_path):
+    root, meta, _, _ = evaluation_inputs
+    broken = tmp_path / "broken.pt"
+    broken.write_bytes(b"not a model")
+    files = files_under(tmp_path / "out", root, meta, broken, None)
+    with pytest.raises(InputError, match=r"broken\.pt: not a readable model file"):
+        run_evaluation(files, TINY, seed=7, dpi=60)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_a_model_of_another_window_is_refused(evaluation_inputs, tmp_path):
+    root, meta, _, _ = evaluation_inputs
+    other = tmp_path / "other.pt"
+    config = replace(SMALL, window=6)
+    write_model_file(other, ModelFile.of(MAML(config, SMALL_MAML, seed=2)))
+    files = files_under(tmp_path / "out", root, meta, other, None)
+    with pytest.raises(ValueError, match="windows of 6"):
+        run_evaluation(files, TINY, seed=7, dpi=60)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
