@@ -27,8 +27,8 @@ from exoadapt.model.network import NetworkConfig
 
 NET = NetworkConfig(
     window=8, latent_dim=4, conv_channels=3, kernel_size=3, dilations=(1, 3), mlp_hidden=(8,),
-    encoder_hidden=(8,), beta=0.1,
-)  # fmt: skip
+    encoder_hidden=(8,), beta=0.1, output="angle",
+)  # fmt: skip  (every weight gets a gradient at once; the default network is tested too)
 # A large inner rate, so that second-order terms are far above float32 rounding.
 RULE = MAMLConfig(
     inner_steps=2, inner_lr=0.3, tasks_per_batch=3, support_windows=6, query_windows=5,
@@ -77,9 +77,10 @@ def test_second_order_meta_gradient_equals_an_explicit_loop_and_higher():
     assert max_difference(ours, peer) < TOLERANCE
 
 
-def test_default_network_meta_gradient_equals_higher():
+@pytest.mark.parametrize("output", ["residual", "angle"])
+def test_default_network_meta_gradient_equals_higher(output):
     rule = MAMLConfig(tasks_per_batch=2, support_windows=8, query_windows=8)
-    net = NetworkConfig()
+    net = NetworkConfig(output=output)  # the default network (residual), and the paper's
     maml = learner(rule, net)
     batch, noise = sine_batch(rule, net.window, seed=2), maml.draw_noise()
     ours = maml.meta_gradient(batch, noise)

@@ -50,6 +50,7 @@ def test_dry_run_all(tmp_path):
         "mlflow_init",
         "meta_train",
         "pretrain",
+        "evaluate",
         "task_table",
         "motion_index",
         "motion_quicklook_synthetic",

@@ -46,7 +46,8 @@ META_TRAIN_INPUTS = {
     "store": MLFLOW_READY,
     # The Hydra config tree: an edit there (a network option, a rate) retrains.
     "train_config": sorted(
-        path.relative_to(REPO).as_posix() for path in (REPO / "config" / "train").rglob("*.yaml")
+        input_path(path.relative_to(REPO), REPO).as_posix()
+        for path in (REPO / "config" / "train").rglob("*.yaml")
     ),
 }
 TRAIN_APP = f"{sys.executable} -m exoadapt.meta.train"

@@ -90,7 +90,7 @@ class NetworkConfig:
     beta: float = 1e-3  # weight of the KL term
     # What the MLP's output means (see the module docstring): "angle", the paper's network,
     # or "residual", a correction of residual_scale per unit to a linear forecast.
-    output: str = "angle"
+    output: str = "residual"
     residual_scale: float = 0.01  # normalised angle per unit of MLP output ("residual")
 
     def __post_init__(self) -> None:
