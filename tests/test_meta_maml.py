@@ -25,10 +25,11 @@ from exoadapt.meta.maml import (
 from exoadapt.meta.reference import higher_meta_gradient, loop_meta_gradient
 from exoadapt.model.network import NetworkConfig
 
+# The paper's form: every weight gets a gradient at once (the default network is tested too).
 NET = NetworkConfig(
     window=8, latent_dim=4, conv_channels=3, kernel_size=3, dilations=(1, 3), mlp_hidden=(8,),
     encoder_hidden=(8,), beta=0.1, output="angle",
-)  # fmt: skip  (every weight gets a gradient at once; the default network is tested too)
+)  # fmt: skip
 # A large inner rate, so that second-order terms are far above float32 rounding.
 RULE = MAMLConfig(
     inner_steps=2, inner_lr=0.3, tasks_per_batch=3, support_windows=6, query_windows=5,

@@ -15,10 +15,11 @@ from exoadapt.model.network import (
     task_loss,
 )
 
+# The paper's form; the residual one has its own test.
 SMALL = NetworkConfig(
     window=8, latent_dim=4, conv_channels=3, kernel_size=3, dilations=(1, 3), mlp_hidden=(8,),
     encoder_hidden=(8,), output="angle",
-)  # fmt: skip  (the paper's form; the residual one has its own test)
+)  # fmt: skip
 
 
 def network(config: NetworkConfig = SMALL, seed: int = 0) -> TaskNetwork:
