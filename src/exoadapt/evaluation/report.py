@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
@@ -220,8 +219,3 @@ def plot_evaluation(
     figure.tight_layout()
     figure.savefig(path, dpi=dpi, format=image_format)
     plt.close(figure)
-
-
-def finite_or_none(value: float) -> float | None:
-    """JSON has no NaN: an undefined bound is null."""
-    return value if math.isfinite(value) else None
