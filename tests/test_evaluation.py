@@ -236,14 +236,14 @@ def test_scratch_training_is_adam_on_each_demonstration_alone(learner):
     assert all(torch.equal(start[k], again[k]) for k in start)
 
 
-def test_the_network_forecast_reads_no_query_target(learner):
+def test_each_trajectory_is_forecast_from_its_own_windows_and_parameters(learner):
     model = NetworkModel.of(ModelFile.of(learner))
     sx, sy = demos(2)
     qx = torch.randn(2, 4, SMALL.window, 2, generator=torch.Generator().manual_seed(8))
     params = adaptation_path(model, sx, sy, 1)[1]
     forecast = network_forecast(model.network, params, sx, sy, qx, 5, NORM, RATE)
     assert forecast.shape == (2, 4, 5)
-    # The first step is the network's own prediction; later steps read only the past.
+    # Batched over trajectories, none reads another's windows.
     changed = qx.clone()
     changed[1] += 1.0
     again = network_forecast(model.network, params, sx, sy, changed, 5, NORM, RATE)

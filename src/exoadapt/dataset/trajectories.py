@@ -107,11 +107,11 @@ def causal_velocity(q: np.ndarray, rate_hz: float) -> np.ndarray:
 
 
 def quality_problem(
-    q: np.ndarray, t: np.ndarray, settings: DatasetSettings
+    q: np.ndarray, dq: np.ndarray, t: np.ndarray, settings: DatasetSettings
 ) -> tuple[str, str] | None:
     """(reason, detail) for a trajectory that must be dropped, or None to keep it. ``q`` and
     ``t`` are the table's whole columns: the trajectory is their samples from the second on,
-    with ``causal_velocity(q)`` as its dq."""
+    with ``dq = causal_velocity(q)``."""
     bad = ~np.isfinite(q)
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
@@ -126,7 +126,7 @@ def quality_problem(
             f"{samples} samples ({samples / settings.rate_hz:.2f} s), fewer than "
             f"min_samples {settings.min_samples}",
         )
-    speed = np.abs(causal_velocity(q, settings.rate_hz))
+    speed = np.abs(dq)
     fastest = int(np.argmax(speed))
     if speed[fastest] > settings.max_velocity_rad_s:
         return (
@@ -158,12 +158,12 @@ def clip_trajectories(
     for arm in performed_arms(meta, task.sides, label):
         trajectory = f"{label}/{arm}"
         q = table[f"elbow_{arm}_rad"].to_numpy(dtype=float)
-        problem = quality_problem(q, t, settings)
+        # The first row only serves the first difference: the trajectory starts after it.
+        dq = causal_velocity(q, settings.rate_hz)
+        problem = quality_problem(q, dq, t, settings)
         if problem is not None:
             dropped.append(Dropped(trajectory, label, arm, *problem))
             continue
-        # The first row only serves the first difference: the trajectory starts after it.
-        dq = causal_velocity(q, settings.rate_hz)
         kept.append(
             pd.DataFrame(
                 {

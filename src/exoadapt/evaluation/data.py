@@ -32,7 +32,7 @@ import torch
 
 from exoadapt.dataset.contract import SORT_KEYS
 from exoadapt.dataset.sampler import read_shards
-from exoadapt.dataset.windows import Normalisation, WindowArrays, WindowSpec
+from exoadapt.dataset.windows import Normalisation, WindowArrays, WindowSpec, window_starts
 
 
 @dataclass(frozen=True)
@@ -109,26 +109,26 @@ def cut_trajectory(
 ) -> dict[str, np.ndarray] | str:
     """One trajectory's demonstration and scoring arrays, or the reason it is left out."""
     frame = frame.sort_values(SORT_KEYS, ignore_index=True, kind="stable")
-    one_step = WindowArrays.of(frame, WindowSpec(window, 1), normalisation)
-    rollout = WindowArrays.of(frame, WindowSpec(window, max_horizon), normalisation)
-    support_starts = one_step.starts["support"]
-    scoring_starts = rollout.starts["query"]
+    arrays = WindowArrays.of(frame, WindowSpec(window, 1), normalisation)
+    support_starts = arrays.starts["support"]
+    # Scoring windows need room for the longest horizon after them, inside the query.
+    scoring_starts = window_starts(frame, WindowSpec(window, max_horizon))["query"]
     if len(support_starts) == 0:
         return f"support part shorter than one window and its target ({window + 1} samples)"
     if len(scoring_starts) == 0:
         span = window + max_horizon
         return f"query part shorter than one window and the longest horizon ({span} samples)"
     picked = support_starts[evenly_spaced(support_windows, len(support_starts))]
-    support_x, support_y, _, _ = one_step.cut(picked)
+    support_x, support_y, _, _ = arrays.cut(picked)
     starts = scoring_starts[evenly_spaced(query_starts, len(scoring_starts))]
-    query_x = rollout.features[starts[:, None] + np.arange(window)]
+    query_x = arrays.features[starts[:, None] + np.arange(window)]
     ahead = starts[:, None] + window - 1 + np.arange(1, max_horizon + 1)
     return {
         "support_x": support_x,
         "support_y": support_y,
         "support_q": frame.loc[frame["split"] == "support", "q"].to_numpy(dtype=np.float64),
         "query_x": query_x,
-        "future_rad": rollout.target_rad[ahead],
+        "future_rad": arrays.target_rad[ahead],
     }
 
 

@@ -29,8 +29,9 @@ class EvaluationSettings:
     promp: ProMPSettings = field(default_factory=ProMPSettings)
 
     def __post_init__(self) -> None:
+        if self.max_steps < 0:
+            raise ValueError(f"evaluation.max_steps must be at least 0, got {self.max_steps}")
         counts = {
-            "max_steps": self.max_steps + 1,  # 0 is allowed
             "support_windows": self.support_windows,
             "query_starts": self.query_starts,
             "scratch_steps": self.scratch_steps,
@@ -38,7 +39,7 @@ class EvaluationSettings:
         }
         for name, value in counts.items():
             if value < 1:
-                raise ValueError(f"evaluation.{name} is too small: {getattr(self, name)}")
+                raise ValueError(f"evaluation.{name} must be at least 1, got {value}")
         if not self.horizons_ms or min(self.horizons_ms) < 1:
             raise ValueError(f"evaluation.horizons_ms must be positive, got {self.horizons_ms}")
         if not 0 < self.confidence < 1:
