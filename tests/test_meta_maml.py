@@ -283,3 +283,23 @@ def test_model_file_refuses_pickled_objects_and_wrong_weights(tmp_path):
     write_model_file(tmp_path / "other.pt", other)
     with pytest.raises(InputError, match="weights do not fit"):
         read_model_file(tmp_path / "other.pt")
+
+
+@pytest.mark.parametrize("output", ["residual", "angle"])
+def test_the_pretraining_objective_is_the_network_loss_on_the_pooled_windows(output):
+    net = replace(NET, output=output, residual_scale=0.05)
+    maml = learner(net=net)
+    batch = sine_batch(RULE, net.window, seed=4)
+    state = maml.generator.get_state()
+    noise = torch.randn(RULE.tasks_per_batch, net.latent_dim, generator=maml.generator)
+    maml.generator.set_state(state)
+    expected = 0.0
+    with torch.no_grad():
+        for task in range(RULE.tasks_per_batch):
+            sx, sy = batch.support_x[task], batch.support_y[task]
+            x = torch.cat([sx, batch.query_x[task]])
+            y = torch.cat([sy, batch.query_y[task]])
+            parts = loss_at(maml.network, maml.params(), x, y, sx, sy, noise[task])
+            expected += float(parts.total) / RULE.tasks_per_batch
+    metrics = maml.pretrain_step(batch)
+    assert metrics.meta_loss == pytest.approx(expected, rel=1e-5)

@@ -431,6 +431,7 @@ class MAML:
         windows' share and the support losses the support windows' (both at theta)."""
         self._check_batch(batch)
         latent, beta = self.network.config.latent_dim, self.network.config.beta
+        scale = self.network.config.error_scale**2  # as task_loss measures the errors
         # One z per task, as the encoder reads one support set per task.
         noise = torch.randn(self.config.tasks_per_batch, latent, generator=self.generator)
         support_count = batch.support_x.shape[1]
@@ -446,7 +447,7 @@ class MAML:
             pooled_x, batch.support_x, batch.support_y, noise
         )
         errors = (predictions - pooled_y).square()  # (T, S + Q)
-        loss = errors.mean() + beta * kls.mean()  # = the mean of the tasks' losses
+        loss = errors.mean() / scale + beta * kls.mean()  # = the mean of the tasks' losses
         norm = self._outer_update(loss)
         with torch.no_grad():
             support_mse = errors[:, :support_count].mean()
@@ -455,11 +456,11 @@ class MAML:
         metrics = MetaStepMetrics(
             step=self.steps_done,
             meta_loss=float(loss.detach()),
-            query_loss=float(query_mse + beta * kl),
+            query_loss=float(query_mse / scale + beta * kl),
             query_mse=float(query_mse),
             query_kl=float(kl),
-            support_loss_before=float(support_mse + beta * kl),
-            support_loss_last=float(support_mse + beta * kl),
+            support_loss_before=float(support_mse / scale + beta * kl),
+            support_loss_last=float(support_mse / scale + beta * kl),
             grad_norm=norm,
         )
         self.steps_done += 1
