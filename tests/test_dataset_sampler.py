@@ -220,3 +220,33 @@ def test_trajectory_windows_cut_every_window_of_each_part():
     longer = trajectory_windows(frame, WindowSpec(4, 10), Normalisation(3.0, 2.0, -1.0, 4.0))
     assert len(longer.query) == 20 - 14 + 1 and len(longer.support) == 0
     assert longer.support.x.shape == (0, 4, 2)
+
+
+def test_rollout_windows_carry_their_whole_future_inside_the_query(shards):
+    one_step = WindowSpec(window=4, horizon=1)
+    rolled = MetaBatchSampler(
+        shards,
+        one_step,
+        Normalisation.from_manifest(manifest_for()),
+        tasks_per_batch=3,
+        support_windows=5,
+        query_windows=6,
+        seed=7,
+        rollout_steps=9,
+    )
+    batch = rolled.batch(2)
+    assert batch.query_future.shape == (3, 6, 9)
+    torch.testing.assert_close(batch.query_future[..., 0], batch.query_y)
+    # Decoded, each future is the next 9 samples of the window's own trajectory, all query.
+    q = batch.query_future.double() * 2.0 + 3.0
+    magnitude = np.rint(np.abs(q.numpy())).astype(np.int64)
+    number, k = magnitude // 1000, magnitude % 1000 - 1
+    window_number, window_k, _ = decode(batch.query_x, batch.query_y_rad)
+    assert (number == window_number[..., -1:]).all()
+    np.testing.assert_array_equal(k, window_k[..., -2:-1] + np.arange(1, 10))
+    assert (q.numpy() < 0).all()  # query angles are negative in this encoding
+    with pytest.raises(ValueError, match="rollout_steps"):
+        MetaBatchSampler(
+            shards, SPEC, Normalisation.from_manifest(manifest_for()), tasks_per_batch=3,
+            support_windows=5, query_windows=6, seed=7, rollout_steps=2,
+        )  # fmt: skip

@@ -18,12 +18,15 @@ from exoadapt.meta.maml import (
     MAMLConfig,
     adapt,
     encode,
+    inner_loop,
     loss_at,
     multi_step_weights,
     predict,
+    rollout_loss_at,
 )
 from exoadapt.meta.reference import higher_meta_gradient, loop_meta_gradient
 from exoadapt.model.network import NetworkConfig
+from exoadapt.model.rollout import VelocityRule
 
 # The paper's form: every weight gets a gradient at once (the default network is tested too).
 NET = NetworkConfig(
@@ -303,3 +306,54 @@ def test_the_pretraining_objective_is_the_network_loss_on_the_pooled_windows(out
             expected += float(parts.total) / RULE.tasks_per_batch
     metrics = maml.pretrain_step(batch)
     assert metrics.meta_loss == pytest.approx(expected, rel=1e-5)
+
+
+def rollout_batch(rule: MAMLConfig, window: int, steps: int, seed: int):
+    """sine_batch with each query window's next ``steps`` angles (the sine continued)."""
+    batch = sine_batch(rule, window, seed)
+    generator = torch.Generator().manual_seed(seed + 100)
+    future = batch.query_y.unsqueeze(-1) + 0.01 * torch.randn(
+        *batch.query_y.shape, steps, generator=generator
+    ).cumsum(-1)
+    future[..., 0] = batch.query_y
+    return replace(batch, query_future=future)
+
+
+def test_a_rollout_query_loss_is_each_tasks_rollout_loss_after_its_inner_loop():
+    velocity = VelocityRule(gain=2.0, offset=0.1)
+    config = replace(RULE, query_rollout=4)
+    net = replace(NET, output="residual", residual_scale=0.05)
+    maml = MAML(net, config, 0, velocity=velocity)
+    batch, noise = rollout_batch(config, net.window, 4, seed=3), maml.draw_noise()
+    _, parts = maml.meta_loss(batch, noise)
+    for task in range(config.tasks_per_batch):
+        sx, sy = batch.support_x[task], batch.support_y[task]
+        adapted, _ = inner_loop(
+            maml.network, maml.params(), maml.names, config.inner_lr, sx, sy,
+            noise[task, :, 0], config.inner_steps,
+        )  # fmt: skip
+        expected = rollout_loss_at(
+            maml.network, adapted[-1], batch.query_x[task], batch.query_future[task], sx, sy,
+            noise[task, -1, 1], velocity,
+        )  # fmt: skip
+        torch.testing.assert_close(parts["query"][task, 0], expected.total)
+    # One rollout step is the paper's one-step loss.
+    one = MAML(net, replace(config, query_rollout=1), 0)
+    short = replace(batch, query_future=None)
+    loss_one, _ = one.meta_loss(short, noise)
+    first = MAML(net, replace(config, query_rollout=1), 0, velocity=velocity)
+    loss_first, _ = first.meta_loss(replace(batch, query_future=batch.query_future[..., :1]), noise)
+    torch.testing.assert_close(loss_one, loss_first)
+    gradient = maml.meta_gradient(batch, noise)
+    assert all(torch.isfinite(g).all() for g in gradient.values())
+
+
+def test_a_rollout_loss_needs_the_velocity_rule_and_the_future():
+    config = replace(RULE, query_rollout=3)
+    with pytest.raises(ValueError, match="velocity rule"):
+        MAML(NET, config, 0)
+    maml = MAML(NET, config, 0, velocity=VelocityRule(1.0, 0.0))
+    with pytest.raises(ValueError, match="query_future"):
+        maml.meta_loss(sine_batch(config, NET.window, 1), maml.draw_noise())
+    with pytest.raises(ValueError, match="query_future"):
+        maml.pretrain_step(sine_batch(config, NET.window, 1))

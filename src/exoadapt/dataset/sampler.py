@@ -27,8 +27,14 @@ import numpy as np
 import pandas as pd
 import torch
 
-from exoadapt.dataset.contract import PARTITIONS, SHARD_COLUMNS, read_table
-from exoadapt.dataset.windows import MANIFEST_NAME, Normalisation, WindowArrays, WindowSpec
+from exoadapt.dataset.contract import PARTITIONS, SHARD_COLUMNS, SORT_KEYS, read_table
+from exoadapt.dataset.windows import (
+    MANIFEST_NAME,
+    Normalisation,
+    WindowArrays,
+    WindowSpec,
+    window_starts,
+)
 from exoadapt.errors import InputError
 from exoadapt.motion.clip import sha256_of
 
@@ -44,12 +50,15 @@ class MetaBatch:
     query_y: torch.Tensor  # (T, Q)
     support_y_rad: torch.Tensor  # (T, S) the support targets in rad
     query_y_rad: torch.Tensor  # (T, Q) the query targets in rad
+    # (T, Q, R) normalised q at 1 .. R samples after each query window (a sampler with
+    # rollout_steps R; [..., 0] is query_y for one-step windows); None: not sampled.
+    query_future: torch.Tensor | None = None
 
     def to(self, device: torch.device | str) -> MetaBatch:
         tensors = {
             field.name: getattr(self, field.name).to(device)
             for field in fields(self)
-            if field.name != "task_ids"
+            if field.name != "task_ids" and getattr(self, field.name) is not None
         }
         return replace(self, **tensors)
 
@@ -67,7 +76,13 @@ class MetaBatchSampler:
         support_windows: int,
         query_windows: int,
         seed: int,
+        rollout_steps: int = 1,
     ) -> None:
+        if rollout_steps < 1 or (rollout_steps > 1 and spec.horizon != 1):
+            raise ValueError(
+                f"rollout_steps must be at least 1 and, above 1, needs one-step windows "
+                f"(horizon 1), got {rollout_steps} with horizon {spec.horizon}"
+            )
         sizes = {
             "tasks_per_batch": tasks_per_batch,
             "support_windows": support_windows,
@@ -91,9 +106,23 @@ class MetaBatchSampler:
         self.support_windows = support_windows
         self.query_windows = query_windows
         self.seed = seed
+        self.rollout_steps = rollout_steps
         self._arrays = {
             task: _task_arrays(task, shards[task], spec, normalisation) for task in self.tasks
         }
+        if rollout_steps > 1:
+            # Query windows need their whole future inside the query rows.
+            reach = WindowSpec(spec.window, rollout_steps)
+            self._arrays = {
+                task: replace(
+                    arrays,
+                    starts={
+                        **arrays.starts,
+                        "query": window_starts(_sorted(shards[task]), reach)["query"],
+                    },
+                )
+                for task, arrays in self._arrays.items()
+            }
         short = [
             f"{task} ({len(arrays.starts['support'])} support, {len(arrays.starts['query'])} query)"
             for task, arrays in self._arrays.items()
@@ -137,8 +166,9 @@ class MetaBatchSampler:
         rng = np.random.default_rng([self.seed, index])
         chosen = rng.choice(len(self.tasks), size=self.tasks_per_batch, replace=False)
         parts: dict[str, list[np.ndarray]] = {
-            name: [] for name in ("sx", "sy", "sy_rad", "qx", "qy", "qy_rad")
+            name: [] for name in ("sx", "sy", "sy_rad", "qx", "qy", "qy_rad", "qf")
         }
+        ahead = self.spec.window - 1 + np.arange(1, self.rollout_steps + 1)
         for task_index in chosen:
             arrays = self._arrays[self.tasks[task_index]]
             for split, size, prefix in (
@@ -151,6 +181,8 @@ class MetaBatchSampler:
                 parts[f"{prefix}x"].append(x)
                 parts[f"{prefix}y"].append(y)
                 parts[f"{prefix}y_rad"].append(y_rad)
+                if prefix == "q":
+                    parts["qf"].append(arrays.target[picked[:, None] + ahead])
         stacked = {name: torch.from_numpy(np.stack(values)) for name, values in parts.items()}
         return MetaBatch(
             task_ids=tuple(self.tasks[i] for i in chosen),
@@ -160,6 +192,7 @@ class MetaBatchSampler:
             query_y=stacked["qy"],
             support_y_rad=stacked["sy_rad"],
             query_y_rad=stacked["qy_rad"],
+            query_future=stacked["qf"],
         )
 
     def iterate(self, start: int = 0) -> Iterator[MetaBatch]:
@@ -169,6 +202,11 @@ class MetaBatchSampler:
 
     def __iter__(self) -> Iterator[MetaBatch]:
         return self.iterate()
+
+
+def _sorted(frame: pd.DataFrame) -> pd.DataFrame:
+    """The rows in the order ``WindowArrays.of`` cuts them (so positions agree)."""
+    return frame.sort_values(SORT_KEYS, ignore_index=True, kind="stable")
 
 
 def _task_arrays(

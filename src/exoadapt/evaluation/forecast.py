@@ -1,10 +1,11 @@
 """Forecasts of the elbow angle 1 .. H samples ahead, by the network and by the simple
 baselines, batched over trajectories (DESIGN section 5, "Evaluation protocol").
 
-The network predicts one step; longer horizons are autoregressive: the predicted angle
-becomes the window's newest sample and its velocity is the backward difference
-``(q_next - q_last) * rate``, the dataset's own definition of dq (causal), so a rolled
-window is built exactly like a recorded one. z is the posterior mean given the
+The network predicts one step; longer horizons are autoregressive
+(``exoadapt.model.rollout``, the same rollout as the multi-step training loss): the
+predicted angle becomes the window's newest sample and its velocity is the backward
+difference ``(q_next - q_last) * rate``, the dataset's own definition of dq (causal), so
+a rolled window is built exactly like a recorded one. z is the posterior mean given the
 demonstration, computed once per trajectory with the (adapted) encoder; the query never
 reaches the encoder.
 
@@ -23,7 +24,6 @@ Baselines without parameters: zero-order hold (``q_{t+h} = q_t``) and constant v
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -33,8 +33,8 @@ from exoadapt.dataset.windows import Normalisation
 from exoadapt.meta.checkpoint import ModelFile
 from exoadapt.meta.maml import Params, adapted_names, encode, inner_loop, loss_at, predict
 from exoadapt.model.network import TaskNetwork
-
-Step = Callable[[torch.Tensor], torch.Tensor]  # (..., window, 2) -> (...,) normalised angle
+from exoadapt.model.rollout import Step, VelocityRule
+from exoadapt.model.rollout import rollout as normalised_rollout
 
 
 @dataclass(frozen=True)
@@ -58,20 +58,8 @@ def rollout(
     step: Step, x: torch.Tensor, steps: int, normalisation: Normalisation, rate_hz: float
 ) -> torch.Tensor:
     """(..., steps) angles in rad, 1 .. steps samples after the windows x (..., window, 2)."""
-    window = x
-    last_rad = normalisation.angle_rad(x[..., -1, 0])
-    ahead = []
-    for _ in range(steps):
-        next_normalised = step(window)
-        next_rad = normalisation.angle_rad(next_normalised)
-        velocity = (next_rad - last_rad) * rate_hz
-        sample = torch.stack(
-            [next_normalised, (velocity - normalisation.dq_mean) / normalisation.dq_std], dim=-1
-        ).to(window.dtype)
-        window = torch.cat([window[..., 1:, :], sample.unsqueeze(-2)], dim=-2)
-        ahead.append(next_rad)
-        last_rad = next_rad
-    return torch.stack(ahead, dim=-1)
+    rule = VelocityRule.of(normalisation, rate_hz)
+    return normalisation.angle_rad(normalised_rollout(step, x, steps, rule))
 
 
 def zero_order_hold(x: torch.Tensor, steps: int, normalisation: Normalisation) -> torch.Tensor:

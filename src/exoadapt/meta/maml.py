@@ -62,6 +62,7 @@ from exoadapt.model.network import (
     kl_to_standard_normal,
     task_loss,
 )
+from exoadapt.model.rollout import VelocityRule, rollout
 
 Params = dict[str, torch.Tensor]
 
@@ -82,6 +83,9 @@ class MAMLConfig:
     support_windows: int = 32
     query_windows: int = 32
     deploy_steps: int = 5  # inner steps on the user's demonstration
+    # The query loss's horizon: the MSE of an R-step autoregressive rollout from each query
+    # window (1: the next angle only, the paper's loss). Support losses stay one-step.
+    query_rollout: int = 1
     max_grad_norm: float | None = None  # clip the meta gradient's norm; None: no clipping
 
     def __post_init__(self) -> None:
@@ -92,6 +96,7 @@ class MAMLConfig:
             "query_windows": self.query_windows,
             "deploy_steps": self.deploy_steps,
             "multi_step_anneal": self.multi_step_anneal,
+            "query_rollout": self.query_rollout,
         }
         for name, value in counts.items():
             if value < 1:
@@ -159,6 +164,65 @@ def loss_at(
     return task_loss(output, y, network.config.beta, network.config.error_scale)
 
 
+def rollout_predictions(
+    network: TaskNetwork,
+    params: Mapping[str, torch.Tensor],
+    x: torch.Tensor,
+    steps: int,
+    support_x: torch.Tensor,
+    support_y: torch.Tensor,
+    noise: torch.Tensor | None,
+    rule: VelocityRule,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One task's R-step rollouts (N, steps) from windows x (N, window, 2), normalised, with
+    one z for the whole rollout; and (mean, logvar) of q(z | support)."""
+    mean, logvar = encode(network, params, support_x, support_y)
+    z = mean if noise is None else mean + torch.exp(0.5 * logvar) * noise
+    predicted = rollout(lambda window: predict(network, params, window, z), x, steps, rule)
+    return predicted, mean, logvar
+
+
+def rollout_loss_at(
+    network: TaskNetwork,
+    params: Mapping[str, torch.Tensor],
+    x: torch.Tensor,
+    future: torch.Tensor,
+    support_x: torch.Tensor,
+    support_y: torch.Tensor,
+    noise: torch.Tensor | None,
+    rule: VelocityRule,
+) -> LossParts:
+    """One task's loss on the rollouts from windows x against the true normalised angles
+    ``future`` (N, R): the MSE over all N x R forecasts in the network's error scale, plus
+    beta KL."""
+    predicted, mean, logvar = rollout_predictions(
+        network, params, x, future.shape[-1], support_x, support_y, noise, rule
+    )
+    mse = torch.mean((predicted - future).square())
+    kl = kl_to_standard_normal(mean, logvar)
+    config = network.config
+    return LossParts(mse / config.error_scale**2 + config.beta * kl, mse, kl)
+
+
+def query_loss_at(
+    network: TaskNetwork,
+    params: Mapping[str, torch.Tensor],
+    query_x: torch.Tensor,
+    query_y: torch.Tensor,
+    query_future: torch.Tensor,
+    support_x: torch.Tensor,
+    support_y: torch.Tensor,
+    noise: torch.Tensor | None,
+    rule: VelocityRule | None,
+) -> LossParts:
+    """The query loss: one step (``rule`` None) or the rollout over ``query_future``."""
+    if rule is None:
+        return loss_at(network, params, query_x, query_y, support_x, support_y, noise)
+    return rollout_loss_at(
+        network, params, query_x, query_future, support_x, support_y, noise, rule
+    )
+
+
 def _rate(rates: float | torch.Tensor, step: int, index: int) -> float | torch.Tensor:
     if isinstance(rates, torch.Tensor):
         return rates[min(step, rates.shape[0] - 1), index]
@@ -220,7 +284,9 @@ def task_meta_loss(
     support_y: torch.Tensor,
     query_x: torch.Tensor,
     query_y: torch.Tensor,
+    query_future: torch.Tensor,
     noise: torch.Tensor,
+    rule: VelocityRule | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """One task: (objective, final query LossParts as a (3,) tensor, support losses (K,)).
 
@@ -240,8 +306,16 @@ def task_meta_loss(
     )
 
     def query(step: int) -> LossParts:
-        return loss_at(
-            network, trajectory[step], query_x, query_y, support_x, support_y, noise[step, 1]
+        return query_loss_at(
+            network,
+            trajectory[step],
+            query_x,
+            query_y,
+            query_future,
+            support_x,
+            support_y,
+            noise[step, 1],
+            rule,
         )
 
     final = query(steps - 1)
@@ -303,10 +377,25 @@ class MAML:
     """Meta-parameters, their Adam optimiser and the one generator every random number of
     a run comes from (initial weights, then the z noise of each meta-step)."""
 
-    def __init__(self, network_config: NetworkConfig, config: MAMLConfig, seed: int) -> None:
+    def __init__(
+        self,
+        network_config: NetworkConfig,
+        config: MAMLConfig,
+        seed: int,
+        velocity: VelocityRule | None = None,
+    ) -> None:
+        """``velocity``: the data's rule for a rolled sample's dq, needed (only) when
+        ``config.query_rollout`` > 1."""
         if seed < 0:
             raise ValueError(f"seed must be non-negative, got {seed}")
+        if config.query_rollout > 1 and (velocity is None or network_config.horizon != 1):
+            raise ValueError(
+                f"maml.query_rollout={config.query_rollout} rolls out a one-step network "
+                "(model.horizon 1) and needs the data's velocity rule"
+            )
         self.config = config
+        # None: one-step query loss.
+        self.rule = velocity if config.query_rollout > 1 else None
         self.generator = torch.Generator().manual_seed(seed)
         self.network = TaskNetwork(network_config, self.generator)
         self.names = adapted_names(self.network, config.adapted)
@@ -318,7 +407,9 @@ class MAML:
         self.optimizer = torch.optim.Adam(self.meta_parameters(), lr=config.outer_lr)
         self.steps_done = 0
         self._batched_loss: Callable[..., Any] = vmap(
-            self._task_meta_loss, in_dims=(None, None, None, 0, 0, 0, 0, 0), randomness="error"
+            self._task_meta_loss,
+            in_dims=(None, None, None, 0, 0, 0, 0, 0, 0),
+            randomness="error",
         )
 
     def meta_parameters(self) -> list[torch.Tensor]:
@@ -333,7 +424,7 @@ class MAML:
         return self.config.inner_lr if self.inner_lrs is None else self.inner_lrs
 
     def _task_meta_loss(
-        self, params, rates, weights, support_x, support_y, query_x, query_y, noise
+        self, params, rates, weights, support_x, support_y, query_x, query_y, future, noise
     ):
         return task_meta_loss(
             self.network,
@@ -346,8 +437,25 @@ class MAML:
             support_y,
             query_x,
             query_y,
+            future,
             noise,
+            self.rule,
         )
+
+    def query_future(self, batch: MetaBatch) -> torch.Tensor:
+        """The query targets the objective reads: (T, Q, R) for a rollout loss (the batch
+        must come from a sampler with ``rollout_steps`` = query_rollout)."""
+        if self.rule is None:
+            return batch.query_y.unsqueeze(-1)
+        future = batch.query_future
+        steps = self.config.query_rollout
+        if future is None or future.shape[-1] != steps:
+            got = None if future is None else tuple(future.shape)
+            raise ValueError(
+                f"maml.query_rollout={steps} needs query_future (T, Q, {steps}) in the "
+                f"batch, got {got}: sample with rollout_steps={steps}"
+            )
+        return future
 
     def draw_noise(self) -> torch.Tensor:
         latent = self.network.config.latent_dim
@@ -374,6 +482,7 @@ class MAML:
             batch.support_y,
             batch.query_x,
             batch.query_y,
+            self.query_future(batch),
             noise,
         )
         parts = {"objective": objective, "query": query, "support": support}
@@ -447,6 +556,13 @@ class MAML:
             pooled_x, batch.support_x, batch.support_y, noise
         )
         errors = (predictions - pooled_y).square()  # (T, S + Q)
+        if self.rule is not None:
+            # The query windows are scored on their rollouts, as in the meta-objective.
+            future = self.query_future(batch)
+            errors = torch.cat(
+                [errors[:, :support_count], self._rollout_errors(params, batch, future, noise)],
+                dim=1,
+            )
         loss = errors.mean() / scale + beta * kls.mean()  # = the mean of the tasks' losses
         norm = self._outer_update(loss)
         with torch.no_grad():
@@ -503,6 +619,25 @@ class MAML:
         self.optimizer.load_state_dict(state["optimizer"])
         self.generator.set_state(state["generator"])
         self.steps_done = int(state["steps_done"])
+
+    def _rollout_errors(
+        self, params: Params, batch: MetaBatch, future: torch.Tensor, noise: torch.Tensor
+    ) -> torch.Tensor:
+        """(T, Q) squared rollout errors per query window, averaged over its R steps, with
+        each task's z from its support windows and noise (T, latent)."""
+        network, rule = self.network, self.rule
+        assert rule is not None
+
+        def per_task(query_x, query_future, support_x, support_y, z_noise):
+            predicted, _, _ = rollout_predictions(
+                network, params, query_x, query_future.shape[-1], support_x, support_y,
+                z_noise, rule,
+            )  # fmt: skip
+            return (predicted - query_future).square().mean(dim=-1)
+
+        return vmap(per_task, randomness="error")(
+            batch.query_x, future, batch.support_x, batch.support_y, noise
+        )
 
     def _check(self, batch: MetaBatch, noise: torch.Tensor) -> None:
         self._check_batch(batch)

@@ -140,13 +140,14 @@ def run_job(config: DictConfig, parent_run_id: str | None = None) -> float:
         app.maml.query_windows,
         app.maml.tasks_per_batch,
         app.train.seed,
+        rollout_steps=app.maml.query_rollout,
     )
     if (app.model.window, app.model.horizon) != (data.spec.window, data.spec.horizon):
         raise ValueError(
             f"model.window/horizon ({app.model.window}, {app.model.horizon}) differ from the "
             f"dataset's ({data.spec.window}, {data.spec.horizon}) in {app.data.dataset_dir}"
         )
-    learner = MAML(app.model, app.maml, app.train.seed)
+    learner = MAML(app.model, app.maml, app.train.seed, velocity=data.velocity)
 
     run = None
     if app.tracking.enabled:

@@ -3,7 +3,7 @@ held-out tasks, checkpoints to resume from (DESIGN sections 4 and 5).
 
 Validation. A few of the partition's tasks (``validation_tasks``, drawn from the seed) are
 held out of the meta-batches; the score is their query loss (MSE + beta KL, z at the
-posterior mean) after ``deploy_steps`` adaptation steps on their support windows, over a
+posterior mean; of the rollout when ``maml.query_rollout`` > 1) after ``deploy_steps`` adaptation steps on their support windows, over a
 fixed set of meta-batches of those tasks. The training tasks' query split is already the
 meta-objective, so it would not say anything new; the evaluation partition is never read
 here (it belongs to the evaluation protocol).
@@ -41,10 +41,11 @@ import numpy as np
 import torch
 
 from exoadapt.dataset.sampler import MetaBatch, MetaBatchSampler, read_shards
-from exoadapt.dataset.windows import MANIFEST_NAME, WindowSpec
+from exoadapt.dataset.windows import MANIFEST_NAME, Normalisation, WindowSpec
 from exoadapt.errors import InputError
 from exoadapt.io import atomic_path
-from exoadapt.meta.maml import MAML, loss_at
+from exoadapt.meta.maml import MAML, query_loss_at
+from exoadapt.model.rollout import VelocityRule
 from exoadapt.motion.clip import sha256_of
 
 log = logging.getLogger(__name__)
@@ -114,6 +115,7 @@ class TrainingData:
     validation_task_ids: tuple[str, ...]
     spec: WindowSpec
     dataset_sha256: str  # of the manifest, which names every shard's sha256
+    velocity: VelocityRule  # a rolled sample's dq, for a rollout query loss
 
 
 def config_hash(resolved: Mapping[str, Any]) -> str:
@@ -135,16 +137,27 @@ def split_validation_tasks(tasks: Sequence[str], count: int, seed: int) -> tuple
 
 
 def load_training_data(
-    data: DataSettings, support_windows: int, query_windows: int, tasks_per_batch: int, seed: int
+    data: DataSettings,
+    support_windows: int,
+    query_windows: int,
+    tasks_per_batch: int,
+    seed: int,
+    rollout_steps: int = 1,
 ) -> TrainingData:
-    """The training sampler and the fixed validation batches of one dataset directory."""
+    """The training sampler and the fixed validation batches of one dataset directory;
+    query windows with ``rollout_steps`` future angles each (maml.query_rollout)."""
     manifest_path = Path(data.dataset_dir) / MANIFEST_NAME
     if not manifest_path.is_file():
         raise InputError(manifest_path, "dataset manifest missing; build the dataset first")
     manifest = json.loads(manifest_path.read_text())
     shards = read_shards(data.dataset_dir, manifest, data.partition)
     held_out = split_validation_tasks(list(shards), data.validation_tasks, seed)
-    sizes = {"support_windows": support_windows, "query_windows": query_windows, "seed": seed}
+    sizes = {
+        "support_windows": support_windows,
+        "query_windows": query_windows,
+        "seed": seed,
+        "rollout_steps": rollout_steps,
+    }
     train = MetaBatchSampler.from_manifest(
         {t: f for t, f in shards.items() if t not in held_out},
         manifest,
@@ -160,6 +173,7 @@ def load_training_data(
         validation_task_ids=held_out,
         spec=WindowSpec.from_manifest(manifest),
         dataset_sha256=sha256_of(manifest_path),
+        velocity=VelocityRule.of(Normalisation.from_manifest(manifest), float(manifest["rate_hz"])),
     )
 
 
@@ -173,14 +187,16 @@ def validation_loss(learner: MAML, batches: Sequence[MetaBatch]) -> tuple[float,
             support_x, support_y = batch.support_x[task], batch.support_y[task]
             params = learner.adapt(support_x, support_y)
             with torch.no_grad():
-                parts = loss_at(
+                parts = query_loss_at(
                     learner.network,
                     params,
                     batch.query_x[task],
                     batch.query_y[task],
+                    learner.query_future(batch)[task],
                     support_x,
                     support_y,
                     None,
+                    learner.rule,
                 )
             totals.append(float(parts.total))
             mses.append(float(parts.mse))
