@@ -222,7 +222,7 @@ def test_trajectory_windows_cut_every_window_of_each_part():
     assert longer.support.x.shape == (0, 4, 2)
 
 
-def test_rollout_windows_carry_their_whole_future_inside_the_query(shards):
+def test_rollout_windows_carry_their_whole_future_inside_their_split(shards):
     one_step = WindowSpec(window=4, horizon=1)
     rolled = MetaBatchSampler(
         shards,
@@ -245,6 +245,9 @@ def test_rollout_windows_carry_their_whole_future_inside_the_query(shards):
     assert (number == window_number[..., -1:]).all()
     np.testing.assert_array_equal(k, window_k[..., -2:-1] + np.arange(1, 10))
     assert (q.numpy() < 0).all()  # query angles are negative in this encoding
+    support = batch.support_future.double().numpy() * 2.0 + 3.0
+    assert batch.support_future.shape == (3, 5, 9) and (support > 0).all()
+    torch.testing.assert_close(batch.support_future[..., 0], batch.support_y)
     with pytest.raises(ValueError, match="rollout_steps"):
         MetaBatchSampler(
             shards, SPEC, Normalisation.from_manifest(manifest_for()), tasks_per_batch=3,

@@ -37,11 +37,13 @@ from exoadapt.evaluation.statistics import mean_interval, unit_means
 from exoadapt.meta.checkpoint import ModelFile, write_model_file
 from exoadapt.meta.maml import MAML, MAMLConfig, adapt, loss_at
 from exoadapt.model.network import NetworkConfig
+from exoadapt.model.rollout import VelocityRule
 from exoadapt.tracking.runs import Store
 from exoadapt.tracking.store import StoreLayout, initialise_store, write_store_record
 
 NORM = Normalisation(q_mean=1.0, q_std=0.4, dq_mean=0.0, dq_std=2.0)
 RATE = 100.0
+VELOCITY = VelocityRule.of(NORM, RATE)
 SMALL = NetworkConfig(window=8, latent_dim=4, conv_channels=3, mlp_hidden=(8,), encoder_hidden=(8,))
 SMALL_MAML = MAMLConfig(tasks_per_batch=2, support_windows=6, query_windows=6, inner_steps=2)
 
@@ -137,6 +139,18 @@ def test_the_evaluation_set_cuts_support_and_query_apart():
     last = data.future_rad[0, -1, -1].item()
     assert last == pytest.approx(query_q[-1], abs=1e-6)  # the last start reaches the end
     assert data.trajectories[0].unit == "P01/wave"
+    # With futures for rollout adaptation, each demonstration window's next angles.
+    rolled = build_evaluation_set(
+        shards, NORM, window=8, max_horizon=20, support_windows=12, query_starts=5,
+        rate_hz=RATE, support_rollout=6,
+    )  # fmt: skip
+    future = NORM.angle_rad(rolled.support_future[0].double()).numpy()
+    last = NORM.angle_rad(rolled.support_x[0, :, -1, 0].double()).numpy()
+    support_q = support.q.to_numpy()
+    for window_last, ahead in zip(last, future, strict=True):
+        at = int(np.argmin(np.abs(support_q - window_last)))
+        np.testing.assert_allclose(ahead, support_q[at + 1 : at + 7], atol=1e-5)
+    torch.testing.assert_close(rolled.support_future[..., 0], rolled.support_y)
 
 
 def windows_of(q: np.ndarray) -> torch.Tensor:
@@ -195,7 +209,7 @@ def demos(count: int = 3, windows: int = 6):
 
 
 def test_the_batched_adaptation_path_is_deployment_adapt_per_trajectory(learner):
-    model = NetworkModel.of(ModelFile.of(learner))
+    model = NetworkModel.of(ModelFile.of(learner), VELOCITY)
     sx, sy = demos()
     path = adaptation_path(model, sx, sy, 3)
     assert len(path) == 4
@@ -213,6 +227,22 @@ def test_the_batched_adaptation_path_is_deployment_adapt_per_trajectory(learner)
                 torch.testing.assert_close(
                     path[steps][name][trajectory], value, atol=1e-6, rtol=1e-5
                 )
+
+
+def test_a_rollout_model_adapts_on_the_demonstrations_rollouts():
+    config = replace(SMALL_MAML, rollout_steps=3)
+    trained = MAML(SMALL, config, seed=3, velocity=VELOCITY)
+    model = NetworkModel.of(ModelFile.of(trained), VELOCITY)
+    assert model.rule == VELOCITY and model.rollout_steps == 3
+    sx, sy = demos()
+    future = sy.unsqueeze(-1) + 0.01 * torch.arange(4.0)  # one more than the model reads
+    path = adaptation_path(model, sx, sy, 2, future)
+    for trajectory in range(3):
+        alone = trained.adapt(sx[trajectory], sy[trajectory], 2, future[trajectory, :, :3])
+        for name, value in alone.items():
+            torch.testing.assert_close(path[2][name][trajectory], value, atol=1e-6, rtol=1e-5)
+    with pytest.raises(ValueError, match="3-step rollouts"):
+        adaptation_path(model, sx, sy, 2, future[..., :2])
 
 
 def test_scratch_training_is_adam_on_each_demonstration_alone(learner):
@@ -237,7 +267,7 @@ def test_scratch_training_is_adam_on_each_demonstration_alone(learner):
 
 
 def test_each_trajectory_is_forecast_from_its_own_windows_and_parameters(learner):
-    model = NetworkModel.of(ModelFile.of(learner))
+    model = NetworkModel.of(ModelFile.of(learner), VELOCITY)
     sx, sy = demos(2)
     qx = torch.randn(2, 4, SMALL.window, 2, generator=torch.Generator().manual_seed(8))
     params = adaptation_path(model, sx, sy, 1)[1]
@@ -423,3 +453,17 @@ def test_a_model_of_another_window_is_refused(evaluation_inputs, tmp_path):
     with pytest.raises(ValueError, match="windows of 6"):
         run_evaluation(files, TINY, seed=7, dpi=60)
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_models_trained_on_rollouts_are_evaluated_on_their_own_loss(evaluation_inputs, tmp_path):
+    root, _, _, _ = evaluation_inputs
+    config = replace(SMALL_MAML, rollout_steps=3)
+    meta, pretrain = tmp_path / "meta3.pt", tmp_path / "pretrain3.pt"
+    for path, seed in ((meta, 1), (pretrain, 2)):
+        write_model_file(path, ModelFile.of(MAML(SMALL, config, seed=seed, velocity=VELOCITY)))
+    files = files_under(tmp_path / "rolled", root, meta, pretrain, None)
+    document = run_evaluation(files, TINY, seed=7, dpi=60)
+    per_trajectory = pd.read_csv(files.per_trajectory)
+    assert np.isfinite(per_trajectory["rmse_rad"]).all()
+    # The longer demonstration windows leave every trajectory in.
+    assert [e["trajectory"] for e in document["excluded"]] == ["synthetic/P03-wave-00/right"]

@@ -18,7 +18,6 @@ from exoadapt.meta.maml import (
     MAMLConfig,
     adapt,
     encode,
-    inner_loop,
     loss_at,
     multi_step_weights,
     predict,
@@ -309,51 +308,68 @@ def test_the_pretraining_objective_is_the_network_loss_on_the_pooled_windows(out
 
 
 def rollout_batch(rule: MAMLConfig, window: int, steps: int, seed: int):
-    """sine_batch with each query window's next ``steps`` angles (the sine continued)."""
+    """sine_batch with each window's next ``steps`` angles (a random walk from its target)."""
     batch = sine_batch(rule, window, seed)
     generator = torch.Generator().manual_seed(seed + 100)
-    future = batch.query_y.unsqueeze(-1) + 0.01 * torch.randn(
-        *batch.query_y.shape, steps, generator=generator
-    ).cumsum(-1)
-    future[..., 0] = batch.query_y
-    return replace(batch, query_future=future)
+
+    def future(y: torch.Tensor) -> torch.Tensor:
+        walk = 0.01 * torch.randn(*y.shape, steps, generator=generator).cumsum(-1)
+        return y.unsqueeze(-1) + walk - walk[..., :1]
+
+    return replace(
+        batch, support_future=future(batch.support_y), query_future=future(batch.query_y)
+    )
 
 
-def test_a_rollout_query_loss_is_each_tasks_rollout_loss_after_its_inner_loop():
+def test_a_rollout_loss_is_each_tasks_rollout_loss_after_a_rollout_inner_loop():
     velocity = VelocityRule(gain=2.0, offset=0.1)
-    config = replace(RULE, query_rollout=4)
+    config = replace(RULE, rollout_steps=4, inner_lr=0.01)  # RULE's 0.3 diverges here
     net = replace(NET, output="residual", residual_scale=0.05)
     maml = MAML(net, config, 0, velocity=velocity)
     batch, noise = rollout_batch(config, net.window, 4, seed=3), maml.draw_noise()
     _, parts = maml.meta_loss(batch, noise)
     for task in range(config.tasks_per_batch):
         sx, sy = batch.support_x[task], batch.support_y[task]
-        adapted, _ = inner_loop(
-            maml.network, maml.params(), maml.names, config.inner_lr, sx, sy,
-            noise[task, :, 0], config.inner_steps,
-        )  # fmt: skip
+        params, losses = maml.params(), []
+        for step in range(config.inner_steps):  # the inner loop written out
+            loss = rollout_loss_at(
+                maml.network, params, sx, batch.support_future[task], sx, sy,
+                noise[task, step, 0], velocity,
+            ).total  # fmt: skip
+            grads = torch.autograd.grad(loss, list(params.values()), create_graph=True)
+            params = {
+                name: value - config.inner_lr * g
+                for (name, value), g in zip(params.items(), grads, strict=True)
+            }
+            losses.append(loss)
         expected = rollout_loss_at(
-            maml.network, adapted[-1], batch.query_x[task], batch.query_future[task], sx, sy,
+            maml.network, params, batch.query_x[task], batch.query_future[task], sx, sy,
             noise[task, -1, 1], velocity,
         )  # fmt: skip
         torch.testing.assert_close(parts["query"][task, 0], expected.total)
-    # One rollout step is the paper's one-step loss.
-    one = MAML(net, replace(config, query_rollout=1), 0)
-    short = replace(batch, query_future=None)
-    loss_one, _ = one.meta_loss(short, noise)
-    first = MAML(net, replace(config, query_rollout=1), 0, velocity=velocity)
-    loss_first, _ = first.meta_loss(replace(batch, query_future=batch.query_future[..., :1]), noise)
+        torch.testing.assert_close(parts["support"][task], torch.stack(losses).detach())
+    # A rollout of one step is the paper's one-step loss.
+    one = MAML(net, replace(config, rollout_steps=1), 0)
+    loss_one, _ = one.meta_loss(replace(batch, support_future=None, query_future=None), noise)
+    first = MAML(net, replace(config, rollout_steps=1), 0, velocity=velocity)
+    loss_first, _ = first.meta_loss(batch, noise)
     torch.testing.assert_close(loss_one, loss_first)
     gradient = maml.meta_gradient(batch, noise)
     assert all(torch.isfinite(g).all() for g in gradient.values())
+    # Deployment adapts on the demonstration's rollouts the same way.
+    adapted = maml.adapt(batch.support_x[0], batch.support_y[0], 2, batch.support_future[0])
+    plain = adapt(maml.network, maml.params(), batch.support_x[0], batch.support_y[0], steps=2)
+    with pytest.raises(ValueError, match="future angles"):
+        maml.adapt(batch.support_x[0], batch.support_y[0], 2)
+    assert any(not torch.equal(adapted[k], plain[k]) for k in adapted)
 
 
 def test_a_rollout_loss_needs_the_velocity_rule_and_the_future():
-    config = replace(RULE, query_rollout=3)
+    config = replace(RULE, rollout_steps=3)
     with pytest.raises(ValueError, match="velocity rule"):
         MAML(NET, config, 0)
     maml = MAML(NET, config, 0, velocity=VelocityRule(1.0, 0.0))
-    with pytest.raises(ValueError, match="query_future"):
+    with pytest.raises(ValueError, match="support_future"):
         maml.meta_loss(sine_batch(config, NET.window, 1), maml.draw_noise())
-    with pytest.raises(ValueError, match="query_future"):
+    with pytest.raises(ValueError, match="support_future"):
         maml.pretrain_step(sine_batch(config, NET.window, 1))

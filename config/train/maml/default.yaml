@@ -12,4 +12,4 @@ support_windows: 32
 query_windows: 32
 deploy_steps: 5
 max_grad_norm: null
-query_rollout: 1     # query loss over an R-step rollout (1: the next angle, the paper's)
+rollout_steps: 1     # losses over R-step rollouts (1: the next angle, the paper's loss)

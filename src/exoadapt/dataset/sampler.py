@@ -50,8 +50,9 @@ class MetaBatch:
     query_y: torch.Tensor  # (T, Q)
     support_y_rad: torch.Tensor  # (T, S) the support targets in rad
     query_y_rad: torch.Tensor  # (T, Q) the query targets in rad
-    # (T, Q, R) normalised q at 1 .. R samples after each query window (a sampler with
-    # rollout_steps R; [..., 0] is query_y for one-step windows); None: not sampled.
+    # (T, S, R) and (T, Q, R): normalised q at 1 .. R samples after each window, in its
+    # own split (a sampler with rollout_steps R; [..., 0] is the one-step target).
+    support_future: torch.Tensor | None = None
     query_future: torch.Tensor | None = None
 
     def to(self, device: torch.device | str) -> MetaBatch:
@@ -111,16 +112,10 @@ class MetaBatchSampler:
             task: _task_arrays(task, shards[task], spec, normalisation) for task in self.tasks
         }
         if rollout_steps > 1:
-            # Query windows need their whole future inside the query rows.
+            # Windows need their whole future inside their own split.
             reach = WindowSpec(spec.window, rollout_steps)
             self._arrays = {
-                task: replace(
-                    arrays,
-                    starts={
-                        **arrays.starts,
-                        "query": window_starts(_sorted(shards[task]), reach)["query"],
-                    },
-                )
+                task: replace(arrays, starts=window_starts(_sorted(shards[task]), reach))
                 for task, arrays in self._arrays.items()
             }
         short = [
@@ -166,7 +161,7 @@ class MetaBatchSampler:
         rng = np.random.default_rng([self.seed, index])
         chosen = rng.choice(len(self.tasks), size=self.tasks_per_batch, replace=False)
         parts: dict[str, list[np.ndarray]] = {
-            name: [] for name in ("sx", "sy", "sy_rad", "qx", "qy", "qy_rad", "qf")
+            name: [] for name in ("sx", "sy", "sy_rad", "sf", "qx", "qy", "qy_rad", "qf")
         }
         ahead = self.spec.window - 1 + np.arange(1, self.rollout_steps + 1)
         for task_index in chosen:
@@ -181,8 +176,7 @@ class MetaBatchSampler:
                 parts[f"{prefix}x"].append(x)
                 parts[f"{prefix}y"].append(y)
                 parts[f"{prefix}y_rad"].append(y_rad)
-                if prefix == "q":
-                    parts["qf"].append(arrays.target[picked[:, None] + ahead])
+                parts[f"{prefix}f"].append(arrays.target[picked[:, None] + ahead])
         stacked = {name: torch.from_numpy(np.stack(values)) for name, values in parts.items()}
         return MetaBatch(
             task_ids=tuple(self.tasks[i] for i in chosen),
@@ -192,6 +186,7 @@ class MetaBatchSampler:
             query_y=stacked["qy"],
             support_y_rad=stacked["sy_rad"],
             query_y_rad=stacked["qy_rad"],
+            support_future=stacked["sf"],
             query_future=stacked["qf"],
         )
 

@@ -4,8 +4,9 @@ what the protocol (DESIGN section 5) scores.
 Per trajectory (one arm of one clip; evaluation trajectories are split in time, the
 support first, then a gap of window + horizon samples, then the query):
 
-- the demonstration: ``support_windows`` one-step windows and targets from its support
-  rows, evenly spaced over them (every window once where there are more; cycled through
+- the demonstration: ``support_windows`` windows from its support rows, with the next
+  angle and, for models adapted on rollouts, the next ``support_rollout`` angles inside
+  the support, evenly spaced over them (every window once where there are more; cycled through
   where there are fewer, so that the tensors of all trajectories have one shape), and the
   support rows' whole angle sequence (for the movement-primitive baseline);
 - the scoring points: ``query_starts`` windows evenly spaced over the query rows, each with
@@ -57,6 +58,7 @@ class EvaluationSet:
     trajectories: tuple[TrajectoryInfo, ...]  # (M,)
     support_x: torch.Tensor  # (M, S, window, 2) normalised (q, dq)
     support_y: torch.Tensor  # (M, S) normalised q one step after each window
+    support_future: torch.Tensor  # (M, S, R) normalised q 1 .. R steps after (rollout losses)
     support_q: tuple[np.ndarray, ...]  # (M,) of (L_m,) rad: the whole demonstration
     query_x: torch.Tensor  # (M, Q, window, 2) normalised (q, dq)
     future_rad: torch.Tensor  # (M, Q, max horizon) rad: q at 1 .. H samples after the window
@@ -79,6 +81,7 @@ class EvaluationSet:
             trajectories=tuple(self.trajectories[i] for i in rows),
             support_x=self.support_x[index],
             support_y=self.support_y[index],
+            support_future=self.support_future[index],
             support_q=tuple(self.support_q[i] for i in rows),
             query_x=self.query_x[index],
             future_rad=self.future_rad[index],
@@ -106,26 +109,32 @@ def cut_trajectory(
     normalisation: Normalisation,
     support_windows: int,
     query_starts: int,
+    support_rollout: int = 1,
 ) -> dict[str, np.ndarray] | str:
-    """One trajectory's demonstration and scoring arrays, or the reason it is left out."""
+    """One trajectory's demonstration and scoring arrays, or the reason it is left out.
+    Demonstration windows have ``support_rollout`` future angles inside the support (for
+    models adapted on rollouts)."""
     frame = frame.sort_values(SORT_KEYS, ignore_index=True, kind="stable")
     arrays = WindowArrays.of(frame, WindowSpec(window, 1), normalisation)
-    support_starts = arrays.starts["support"]
+    support_starts = window_starts(frame, WindowSpec(window, support_rollout))["support"]
     # Scoring windows need room for the longest horizon after them, inside the query.
     scoring_starts = window_starts(frame, WindowSpec(window, max_horizon))["query"]
     if len(support_starts) == 0:
-        return f"support part shorter than one window and its target ({window + 1} samples)"
+        span = window + support_rollout
+        return f"support part shorter than one window and its targets ({span} samples)"
     if len(scoring_starts) == 0:
         span = window + max_horizon
         return f"query part shorter than one window and the longest horizon ({span} samples)"
     picked = support_starts[evenly_spaced(support_windows, len(support_starts))]
     support_x, support_y, _, _ = arrays.cut(picked)
+    demo_ahead = picked[:, None] + window - 1 + np.arange(1, support_rollout + 1)
     starts = scoring_starts[evenly_spaced(query_starts, len(scoring_starts))]
     query_x = arrays.features[starts[:, None] + np.arange(window)]
     ahead = starts[:, None] + window - 1 + np.arange(1, max_horizon + 1)
     return {
         "support_x": support_x,
         "support_y": support_y,
+        "support_future": arrays.target[demo_ahead],
         "support_q": frame.loc[frame["split"] == "support", "q"].to_numpy(dtype=np.float64),
         "query_x": query_x,
         "future_rad": arrays.target_rad[ahead],
@@ -141,6 +150,7 @@ def build_evaluation_set(
     support_windows: int,
     query_starts: int,
     rate_hz: float,
+    support_rollout: int = 1,
 ) -> EvaluationSet:
     """Every trajectory of the evaluation shards (by task), sorted by trajectory id."""
     frames = [frame for _, frame in sorted(shards.items())]
@@ -149,7 +159,13 @@ def build_evaluation_set(
     for trajectory, frame in sorted(rows.groupby("trajectory", sort=True), key=lambda g: g[0]):
         first = frame.iloc[0]
         cut = cut_trajectory(
-            frame, window, max_horizon, normalisation, support_windows, query_starts
+            frame,
+            window,
+            max_horizon,
+            normalisation,
+            support_windows,
+            query_starts,
+            support_rollout,
         )
         if isinstance(cut, str):
             excluded.append((str(trajectory), cut))
@@ -174,6 +190,7 @@ def build_evaluation_set(
         trajectories=tuple(infos),
         support_x=stacked("support_x"),
         support_y=stacked("support_y"),
+        support_future=stacked("support_future"),
         support_q=tuple(part["support_q"] for part in parts),
         query_x=stacked("query_x"),
         future_rad=stacked("future_rad"),
@@ -192,6 +209,7 @@ def load_evaluation_set(
     max_horizon: int,
     support_windows: int,
     query_starts: int,
+    support_rollout: int = 1,
 ) -> EvaluationSet:
     """The evaluation partition under ``dataset_dir`` (shards checked against the
     manifest), at the manifest's normalisation and rate."""
@@ -203,4 +221,5 @@ def load_evaluation_set(
         support_windows=support_windows,
         query_starts=query_starts,
         rate_hz=float(manifest["rate_hz"]),
+        support_rollout=support_rollout,
     )

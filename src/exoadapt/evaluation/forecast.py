@@ -15,8 +15,9 @@ inner rates; the parameters after every step 0 .. K are returned so that one pas
 the whole curve. It is ``inner_loop`` itself, vmapped over trajectories.
 
 Training from scratch (``scratch_parameters``): the same network, freshly initialised
-from the seed, trained on the demonstration alone with Adam (full batch), each
-trajectory its own network; vmapped the same way, Adam written out as a pure update.
+from the seed, trained on the demonstration alone with Adam (full batch) on the meta
+model's loss (one step, or its rollouts), each trajectory its own network; vmapped the
+same way, Adam written out as a pure update.
 
 Baselines without parameters: zero-order hold (``q_{t+h} = q_t``) and constant velocity
 (``q_{t+h} = q_t + h dq_t / rate``, with the window's last, causal, dq).
@@ -31,7 +32,14 @@ from torch.func import grad, vmap
 
 from exoadapt.dataset.windows import Normalisation
 from exoadapt.meta.checkpoint import ModelFile
-from exoadapt.meta.maml import Params, adapted_names, encode, inner_loop, loss_at, predict
+from exoadapt.meta.maml import (
+    Params,
+    adapted_names,
+    encode,
+    inner_loop,
+    predict,
+    windows_loss_at,
+)
 from exoadapt.model.network import TaskNetwork
 from exoadapt.model.rollout import Step, VelocityRule
 from exoadapt.model.rollout import rollout as normalised_rollout
@@ -45,13 +53,27 @@ class NetworkModel:
     params: Params
     names: tuple[str, ...]  # adapted parameter names
     rates: float | torch.Tensor  # alpha, or (K, len(names)) learned rates
+    rollout_steps: int  # the loss it was trained (and adapts) on: 1 = one step
+    rule: VelocityRule | None  # the data's velocity rule for a rollout loss, else None
 
     @classmethod
-    def of(cls, model: ModelFile) -> NetworkModel:
+    def of(cls, model: ModelFile, velocity: VelocityRule) -> NetworkModel:
         network = model.network()
         params = {name: value.detach() for name, value in network.named_parameters()}
-        rates = model.inner_lrs if model.inner_lrs is not None else model.maml_config.inner_lr
-        return cls(network, params, adapted_names(network, model.maml_config.adapted), rates)
+        maml = model.maml_config
+        rates = model.inner_lrs if model.inner_lrs is not None else maml.inner_lr
+        names = adapted_names(network, maml.adapted)
+        rule = velocity if maml.rollout_steps > 1 else None
+        return cls(network, params, names, rates, maml.rollout_steps, rule)
+
+    def demo_futures(self, support_future: torch.Tensor) -> torch.Tensor:
+        """The demonstration targets its loss reads: (M, S, rollout_steps)."""
+        if support_future.shape[-1] < self.rollout_steps:
+            raise ValueError(
+                f"the model adapts on {self.rollout_steps}-step rollouts; the demonstration "
+                f"windows hold {support_future.shape[-1]} future angles"
+            )
+        return support_future[..., : self.rollout_steps]
 
 
 def rollout(
@@ -84,23 +106,33 @@ def batched(params: Params, trajectories: int) -> Params:
 
 
 def adaptation_path(
-    model: NetworkModel, support_x: torch.Tensor, support_y: torch.Tensor, steps: int
+    model: NetworkModel,
+    support_x: torch.Tensor,
+    support_y: torch.Tensor,
+    steps: int,
+    support_future: torch.Tensor | None = None,
 ) -> list[Params]:
     """Per-trajectory parameters after 0 .. ``steps`` adaptation steps on the
-    demonstrations (support_x (M, S, window, 2), support_y (M, S)); each (M, ...)."""
+    demonstrations (support_x (M, S, window, 2), support_y (M, S), and support_future
+    (M, S, R) for a model adapted on rollouts); each (M, ...)."""
     trajectories = support_x.shape[0]
     path = [batched(model.params, trajectories)]
     if steps == 0:
         return path
 
-    def one(sx: torch.Tensor, sy: torch.Tensor) -> list[Params]:
+    if support_future is None:
+        support_future = support_y.unsqueeze(-1)
+    futures = model.demo_futures(support_future)
+
+    def one(sx: torch.Tensor, sy: torch.Tensor, sf: torch.Tensor) -> list[Params]:
         adapted, _ = inner_loop(
-            model.network, model.params, model.names, model.rates, sx, sy, None, steps
-        )
+            model.network, model.params, model.names, model.rates, sx, sy, None, steps,
+            support_future=sf, rule=model.rule,
+        )  # fmt: skip
         return adapted
 
     with torch.no_grad():  # torch.func.grad still differentiates; no graph to the weights
-        adapted = vmap(one, randomness="error")(support_x, support_y)
+        adapted = vmap(one, randomness="error")(support_x, support_y, futures)
     path.extend({name: value.detach() for name, value in p.items()} for p in adapted)
     return path
 
@@ -134,12 +166,18 @@ def scratch_parameters(
     lr: float,
     betas: tuple[float, float] = (0.9, 0.999),
     eps: float = 1e-8,
+    *,
+    support_future: torch.Tensor | None = None,
+    rule: VelocityRule | None = None,
 ) -> Params:
     """Per-trajectory parameters (M, ...) after ``steps`` Adam steps on the network loss
-    (z at the posterior mean) over each trajectory's demonstration, from ``initial``."""
+    (z at the posterior mean; over rollouts of ``support_future`` (M, S, R) with ``rule``)
+    over each trajectory's demonstration, from ``initial``."""
+    if support_future is None:
+        support_future = support_y.unsqueeze(-1)
 
-    def loss(p: Params, sx: torch.Tensor, sy: torch.Tensor) -> torch.Tensor:
-        return loss_at(network, p, sx, sy, sx, sy, None).total
+    def loss(p: Params, sx: torch.Tensor, sy: torch.Tensor, sf: torch.Tensor) -> torch.Tensor:
+        return windows_loss_at(network, p, sx, sy, sf, sx, sy, None, rule).total
 
     gradient = vmap(grad(loss))
     params = batched(initial, support_x.shape[0])
@@ -147,7 +185,7 @@ def scratch_parameters(
     second = {name: torch.zeros_like(value) for name, value in params.items()}
     with torch.no_grad():
         for step in range(1, steps + 1):
-            grads = gradient(params, support_x, support_y)
+            grads = gradient(params, support_x, support_y, support_future)
             for name, g in grads.items():
                 first[name] = betas[0] * first[name] + (1 - betas[0]) * g
                 second[name] = betas[1] * second[name] + (1 - betas[1]) * g.square()

@@ -26,6 +26,7 @@ from exoadapt.evaluation.run import evaluate
 from exoadapt.evaluation.settings import EvaluationSettings
 from exoadapt.io import atomic_path, atomic_write_json, atomic_write_with
 from exoadapt.meta.checkpoint import read_model_file
+from exoadapt.model.rollout import VelocityRule
 from exoadapt.motion.clip import sha256_of
 
 log = logging.getLogger(__name__)
@@ -73,12 +74,19 @@ def run_evaluation(
         max_horizon=max(settings.horizon_samples(float(manifest["rate_hz"]))),
         support_windows=settings.support_windows,
         query_starts=settings.query_starts,
+        # Demonstration windows with the future each model's adaptation loss reads.
+        support_rollout=max(m.maml_config.rollout_steps for m in (meta_file, pretrain_file)),
     )
+    velocity = VelocityRule.of(data.normalisation, data.rate_hz)
     log.info("%d evaluation trajectories, %d left out", len(data), len(data.excluded))
     for trajectory, why in data.excluded:
         log.info("left out %s: %s", trajectory, why)
     per_trajectory = evaluate(
-        data, NetworkModel.of(meta_file), NetworkModel.of(pretrain_file), settings, seed
+        data,
+        NetworkModel.of(meta_file, velocity),
+        NetworkModel.of(pretrain_file, velocity),
+        settings,
+        seed,
     )
     table = summarise(per_trajectory, settings.confidence)
     top = headline(per_trajectory, settings)

@@ -7,7 +7,7 @@ Methods (``METHODS``):
   budget as meta-training, ``train.objective=pretrain``), fine-tuned with the same steps,
   rates and demonstration;
 - ``scratch``: the same network freshly initialised and trained on the demonstration
-  alone (``scratch_steps`` Adam steps, full batch);
+  alone (``scratch_steps`` Adam steps, full batch, the meta model's loss);
 - ``promp``: a ProMP learned from the demonstration's segments, conditioned on the
   observed window (``exoadapt.evaluation.primitives``);
 - ``zero_order_hold`` and ``constant_velocity``: no learning.
@@ -81,7 +81,7 @@ def score_chunk(
     seed: int,
 ) -> dict[tuple[str, int], np.ndarray]:
     """(method, steps) -> (m, len(horizons)) RMSE for the trajectories in ``rows``."""
-    sx, sy = data.support_x[rows], data.support_y[rows]
+    sx, sy, sf = data.support_x[rows], data.support_y[rows], data.support_future[rows]
     qx, truth = data.query_x[rows], data.future_rad[rows]
     norm, rate, longest = data.normalisation, data.rate_hz, max(horizons)
     scores: dict[tuple[str, int], np.ndarray] = {
@@ -91,7 +91,8 @@ def score_chunk(
         ),
     }
     for name, model in (("meta", meta), ("pretrain_finetune", pretrain)):
-        for steps, params in enumerate(adaptation_path(model, sx, sy, settings.max_steps)):
+        path = adaptation_path(model, sx, sy, settings.max_steps, sf)
+        for steps, params in enumerate(path):
             forecast = network_forecast(model.network, params, sx, sy, qx, longest, norm, rate)
             scores[(name, steps)] = horizon_rmse(forecast, truth, horizons)
     scratch = scratch_parameters(
@@ -101,6 +102,8 @@ def score_chunk(
         sy,
         settings.scratch_steps,
         settings.scratch_lr,
+        support_future=meta.demo_futures(sf),
+        rule=meta.rule,
     )
     forecast = network_forecast(meta.network, scratch, sx, sy, qx, longest, norm, rate)
     scores[("scratch", settings.scratch_steps)] = horizon_rmse(forecast, truth, horizons)

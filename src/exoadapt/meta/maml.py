@@ -23,6 +23,11 @@ Options (``MAMLConfig``):
 - ``multi_step_loss``: the meta loss is sum_k w_k L(theta_{k+1}; query), with the weights
   annealed from uniform to the last step alone over ``multi_step_anneal`` meta-steps
   (``multi_step_weights``; MAML++'s multi-step loss, a linear schedule).
+- ``rollout_steps``: R > 1 makes every loss (the inner loop's on the support, the query
+  loss, deployment's on the demonstration, pretraining's) the MSE of R-step
+  autoregressive rollouts from the windows (``exoadapt.model.rollout``) instead of the
+  next angle's: the evaluation scores 50-200 ms ahead, and a one-step error is a weak
+  signal (at 100 Hz it is nearly constant velocity's). 1: the paper's one-step loss.
 - ``adapted``: name prefixes of the parameters the inner loop adapts, all by default;
   ``("encoder.",)`` adapts only what sets z (the "adapt z only" ablation). The others
   still get meta gradients.
@@ -83,9 +88,9 @@ class MAMLConfig:
     support_windows: int = 32
     query_windows: int = 32
     deploy_steps: int = 5  # inner steps on the user's demonstration
-    # The query loss's horizon: the MSE of an R-step autoregressive rollout from each query
-    # window (1: the next angle only, the paper's loss). Support losses stay one-step.
-    query_rollout: int = 1
+    # The losses' horizon: the MSE of R-step autoregressive rollouts from each window
+    # (1: the next angle only, the paper's loss).
+    rollout_steps: int = 1
     max_grad_norm: float | None = None  # clip the meta gradient's norm; None: no clipping
 
     def __post_init__(self) -> None:
@@ -96,7 +101,7 @@ class MAMLConfig:
             "query_windows": self.query_windows,
             "deploy_steps": self.deploy_steps,
             "multi_step_anneal": self.multi_step_anneal,
-            "query_rollout": self.query_rollout,
+            "rollout_steps": self.rollout_steps,
         }
         for name, value in counts.items():
             if value < 1:
@@ -204,23 +209,24 @@ def rollout_loss_at(
     return LossParts(mse / config.error_scale**2 + config.beta * kl, mse, kl)
 
 
-def query_loss_at(
+def windows_loss_at(
     network: TaskNetwork,
     params: Mapping[str, torch.Tensor],
-    query_x: torch.Tensor,
-    query_y: torch.Tensor,
-    query_future: torch.Tensor,
+    x: torch.Tensor,
+    y: torch.Tensor,
+    future: torch.Tensor | None,
     support_x: torch.Tensor,
     support_y: torch.Tensor,
     noise: torch.Tensor | None,
     rule: VelocityRule | None,
 ) -> LossParts:
-    """The query loss: one step (``rule`` None) or the rollout over ``query_future``."""
+    """One task's loss on windows x: one step against y (``rule`` None), or the rollout
+    against ``future`` (N, R)."""
     if rule is None:
-        return loss_at(network, params, query_x, query_y, support_x, support_y, noise)
-    return rollout_loss_at(
-        network, params, query_x, query_future, support_x, support_y, noise, rule
-    )
+        return loss_at(network, params, x, y, support_x, support_y, noise)
+    if future is None:
+        raise ValueError("a rollout loss needs the windows' future angles")
+    return rollout_loss_at(network, params, x, future, support_x, support_y, noise, rule)
 
 
 def _rate(rates: float | torch.Tensor, step: int, index: int) -> float | torch.Tensor:
@@ -240,17 +246,28 @@ def inner_loop(
     steps: int,
     *,
     first_order: bool = False,
+    support_future: torch.Tensor | None = None,
+    rule: VelocityRule | None = None,
 ) -> tuple[list[Params], torch.Tensor]:
     """One task's inner loop: the parameters after each of ``steps`` gradient steps on the
     support loss, and the support loss at each step before its update, (steps,).
 
     ``rates``: alpha, or (K, len(names)) per step and adapted tensor (steps past K use
     row K-1). ``noises``: (steps, latent) noise for z, or None for the posterior mean.
+    With ``rule``, the support loss is the rollout loss over ``support_future`` (N, R).
     """
 
     def support_loss(trainable: Params, current: Params, noise: torch.Tensor | None):
-        parts = loss_at(
-            network, {**current, **trainable}, support_x, support_y, support_x, support_y, noise
+        parts = windows_loss_at(
+            network,
+            {**current, **trainable},
+            support_x,
+            support_y,
+            support_future,
+            support_x,
+            support_y,
+            noise,
+            rule,
         )
         return parts.total, parts.total
 
@@ -284,6 +301,7 @@ def task_meta_loss(
     support_y: torch.Tensor,
     query_x: torch.Tensor,
     query_y: torch.Tensor,
+    support_future: torch.Tensor,
     query_future: torch.Tensor,
     noise: torch.Tensor,
     rule: VelocityRule | None = None,
@@ -303,10 +321,12 @@ def task_meta_loss(
         noise[:, 0],
         steps,
         first_order=first_order,
+        support_future=support_future,
+        rule=rule,
     )
 
     def query(step: int) -> LossParts:
-        return query_loss_at(
+        return windows_loss_at(
             network,
             trajectory[step],
             query_x,
@@ -335,10 +355,13 @@ def adapt(
     steps: int = 5,
     rates: float | torch.Tensor = 0.01,
     names: tuple[str, ...] | None = None,
+    support_future: torch.Tensor | None = None,
+    rule: VelocityRule | None = None,
 ) -> Params:
     """Deployment: ``steps`` inner steps on one demonstration's windows (support_x
-    (N, window, 2), support_y (N,)), z at the posterior mean. Returns detached parameters
-    (copies of ``params`` for ``steps=0``)."""
+    (N, window, 2), support_y (N,)), z at the posterior mean; the rollout loss over
+    ``support_future`` (N, R) with ``rule``, as the model was trained. Returns detached
+    parameters (copies of ``params`` for ``steps=0``)."""
     if steps < 0:
         raise ValueError(f"steps must be non-negative, got {steps}")
     if steps == 0:
@@ -347,7 +370,18 @@ def adapt(
     # torch.func.grad still differentiates under an outer no_grad; no_grad only keeps
     # autograd from recording a graph back to the given (meta-)parameters.
     with torch.no_grad():
-        trajectory, _ = inner_loop(network, params, names, rates, support_x, support_y, None, steps)
+        trajectory, _ = inner_loop(
+            network,
+            params,
+            names,
+            rates,
+            support_x,
+            support_y,
+            None,
+            steps,
+            support_future=support_future,
+            rule=rule,
+        )
     return {name: value.detach() for name, value in trajectory[-1].items()}
 
 
@@ -385,17 +419,17 @@ class MAML:
         velocity: VelocityRule | None = None,
     ) -> None:
         """``velocity``: the data's rule for a rolled sample's dq, needed (only) when
-        ``config.query_rollout`` > 1."""
+        ``config.rollout_steps`` > 1."""
         if seed < 0:
             raise ValueError(f"seed must be non-negative, got {seed}")
-        if config.query_rollout > 1 and (velocity is None or network_config.horizon != 1):
+        if config.rollout_steps > 1 and (velocity is None or network_config.horizon != 1):
             raise ValueError(
-                f"maml.query_rollout={config.query_rollout} rolls out a one-step network "
+                f"maml.rollout_steps={config.rollout_steps} rolls out a one-step network "
                 "(model.horizon 1) and needs the data's velocity rule"
             )
         self.config = config
         # None: one-step query loss.
-        self.rule = velocity if config.query_rollout > 1 else None
+        self.rule = velocity if config.rollout_steps > 1 else None
         self.generator = torch.Generator().manual_seed(seed)
         self.network = TaskNetwork(network_config, self.generator)
         self.names = adapted_names(self.network, config.adapted)
@@ -408,7 +442,7 @@ class MAML:
         self.steps_done = 0
         self._batched_loss: Callable[..., Any] = vmap(
             self._task_meta_loss,
-            in_dims=(None, None, None, 0, 0, 0, 0, 0, 0),
+            in_dims=(None, None, None, 0, 0, 0, 0, 0, 0, 0),
             randomness="error",
         )
 
@@ -424,7 +458,17 @@ class MAML:
         return self.config.inner_lr if self.inner_lrs is None else self.inner_lrs
 
     def _task_meta_loss(
-        self, params, rates, weights, support_x, support_y, query_x, query_y, future, noise
+        self,
+        params,
+        rates,
+        weights,
+        support_x,
+        support_y,
+        query_x,
+        query_y,
+        support_future,
+        query_future,
+        noise,
     ):
         return task_meta_loss(
             self.network,
@@ -437,25 +481,28 @@ class MAML:
             support_y,
             query_x,
             query_y,
-            future,
+            support_future,
+            query_future,
             noise,
             self.rule,
         )
 
-    def query_future(self, batch: MetaBatch) -> torch.Tensor:
-        """The query targets the objective reads: (T, Q, R) for a rollout loss (the batch
-        must come from a sampler with ``rollout_steps`` = query_rollout)."""
+    def futures(self, batch: MetaBatch) -> tuple[torch.Tensor, torch.Tensor]:
+        """The support and query targets the objective reads: (T, S, R) and (T, Q, R) for a
+        rollout loss (the batch must come from a sampler with that ``rollout_steps``), the
+        one-step targets as (T, n, 1) otherwise."""
         if self.rule is None:
-            return batch.query_y.unsqueeze(-1)
-        future = batch.query_future
-        steps = self.config.query_rollout
-        if future is None or future.shape[-1] != steps:
-            got = None if future is None else tuple(future.shape)
-            raise ValueError(
-                f"maml.query_rollout={steps} needs query_future (T, Q, {steps}) in the "
-                f"batch, got {got}: sample with rollout_steps={steps}"
-            )
-        return future
+            return batch.support_y.unsqueeze(-1), batch.query_y.unsqueeze(-1)
+        steps = self.config.rollout_steps
+        for name in ("support_future", "query_future"):
+            future = getattr(batch, name)
+            if future is None or future.shape[-1] != steps:
+                got = None if future is None else tuple(future.shape)
+                raise ValueError(
+                    f"maml.rollout_steps={steps} needs {name} (T, n, {steps}) in the "
+                    f"batch, got {got}: sample with rollout_steps={steps}"
+                )
+        return batch.support_future, batch.query_future
 
     def draw_noise(self) -> torch.Tensor:
         latent = self.network.config.latent_dim
@@ -482,7 +529,7 @@ class MAML:
             batch.support_y,
             batch.query_x,
             batch.query_y,
-            self.query_future(batch),
+            *self.futures(batch),
             noise,
         )
         parts = {"objective": objective, "query": query, "support": support}
@@ -557,12 +604,9 @@ class MAML:
         )
         errors = (predictions - pooled_y).square()  # (T, S + Q)
         if self.rule is not None:
-            # The query windows are scored on their rollouts, as in the meta-objective.
-            future = self.query_future(batch)
-            errors = torch.cat(
-                [errors[:, :support_count], self._rollout_errors(params, batch, future, noise)],
-                dim=1,
-            )
+            # Every window is scored on its rollout, as in the meta-objective.
+            pooled_future = torch.cat(self.futures(batch), dim=1)
+            errors = self._rollout_errors(params, pooled_x, pooled_future, batch, noise)
         loss = errors.mean() / scale + beta * kls.mean()  # = the mean of the tasks' losses
         norm = self._outer_update(loss)
         with torch.no_grad():
@@ -583,10 +627,15 @@ class MAML:
         return metrics
 
     def adapt(
-        self, support_x: torch.Tensor, support_y: torch.Tensor, steps: int | None = None
+        self,
+        support_x: torch.Tensor,
+        support_y: torch.Tensor,
+        steps: int | None = None,
+        support_future: torch.Tensor | None = None,
     ) -> Params:
         """Deployment adaptation from the current meta-parameters and rates (the
-        module-level ``adapt``); ``steps`` defaults to ``deploy_steps``."""
+        module-level ``adapt``); ``steps`` defaults to ``deploy_steps``; ``support_future``
+        (N, R) for a model trained with a rollout loss."""
         rates = self.rates()
         rates = rates.detach() if isinstance(rates, torch.Tensor) else rates
         return adapt(
@@ -597,6 +646,8 @@ class MAML:
             steps=self.config.deploy_steps if steps is None else steps,
             rates=rates,
             names=self.names,
+            support_future=support_future,
+            rule=self.rule,
         )
 
     def state_dict(self) -> dict[str, Any]:
@@ -621,22 +672,28 @@ class MAML:
         self.steps_done = int(state["steps_done"])
 
     def _rollout_errors(
-        self, params: Params, batch: MetaBatch, future: torch.Tensor, noise: torch.Tensor
+        self,
+        params: Params,
+        x: torch.Tensor,
+        future: torch.Tensor,
+        batch: MetaBatch,
+        noise: torch.Tensor,
     ) -> torch.Tensor:
-        """(T, Q) squared rollout errors per query window, averaged over its R steps, with
-        each task's z from its support windows and noise (T, latent)."""
+        """(T, N) squared rollout errors of windows x (T, N, window, 2) against future
+        (T, N, R), averaged over the R steps, each task's z from its support windows and
+        noise (T, latent)."""
         network, rule = self.network, self.rule
         assert rule is not None
 
-        def per_task(query_x, query_future, support_x, support_y, z_noise):
+        def per_task(task_x, task_future, support_x, support_y, z_noise):
             predicted, _, _ = rollout_predictions(
-                network, params, query_x, query_future.shape[-1], support_x, support_y,
+                network, params, task_x, task_future.shape[-1], support_x, support_y,
                 z_noise, rule,
             )  # fmt: skip
-            return (predicted - query_future).square().mean(dim=-1)
+            return (predicted - task_future).square().mean(dim=-1)
 
         return vmap(per_task, randomness="error")(
-            batch.query_x, future, batch.support_x, batch.support_y, noise
+            x, future, batch.support_x, batch.support_y, noise
         )
 
     def _check(self, batch: MetaBatch, noise: torch.Tensor) -> None:

@@ -140,7 +140,7 @@ def run_job(config: DictConfig, parent_run_id: str | None = None) -> float:
         app.maml.query_windows,
         app.maml.tasks_per_batch,
         app.train.seed,
-        rollout_steps=app.maml.query_rollout,
+        rollout_steps=app.maml.rollout_steps,
     )
     if (app.model.window, app.model.horizon) != (data.spec.window, data.spec.horizon):
         raise ValueError(

@@ -3,8 +3,9 @@ held-out tasks, checkpoints to resume from (DESIGN sections 4 and 5).
 
 Validation. A few of the partition's tasks (``validation_tasks``, drawn from the seed) are
 held out of the meta-batches; the score is their query loss (MSE + beta KL, z at the
-posterior mean; of the rollout when ``maml.query_rollout`` > 1) after ``deploy_steps`` adaptation steps on their support windows, over a
-fixed set of meta-batches of those tasks. The training tasks' query split is already the
+posterior mean; of the rollout when ``maml.rollout_steps`` > 1) after ``deploy_steps``
+adaptation steps on their support windows, over a fixed set of meta-batches of those
+tasks. The training tasks' query split is already the
 meta-objective, so it would not say anything new; the evaluation partition is never read
 here (it belongs to the evaluation protocol).
 
@@ -44,7 +45,7 @@ from exoadapt.dataset.sampler import MetaBatch, MetaBatchSampler, read_shards
 from exoadapt.dataset.windows import MANIFEST_NAME, Normalisation, WindowSpec
 from exoadapt.errors import InputError
 from exoadapt.io import atomic_path
-from exoadapt.meta.maml import MAML, query_loss_at
+from exoadapt.meta.maml import MAML, windows_loss_at
 from exoadapt.model.rollout import VelocityRule
 from exoadapt.motion.clip import sha256_of
 
@@ -145,7 +146,7 @@ def load_training_data(
     rollout_steps: int = 1,
 ) -> TrainingData:
     """The training sampler and the fixed validation batches of one dataset directory;
-    query windows with ``rollout_steps`` future angles each (maml.query_rollout)."""
+    query windows with ``rollout_steps`` future angles each (maml.rollout_steps)."""
     manifest_path = Path(data.dataset_dir) / MANIFEST_NAME
     if not manifest_path.is_file():
         raise InputError(manifest_path, "dataset manifest missing; build the dataset first")
@@ -185,14 +186,15 @@ def validation_loss(learner: MAML, batches: Sequence[MetaBatch]) -> tuple[float,
     for batch in batches:
         for task in range(len(batch.task_ids)):
             support_x, support_y = batch.support_x[task], batch.support_y[task]
-            params = learner.adapt(support_x, support_y)
+            support_future, query_future = learner.futures(batch)
+            params = learner.adapt(support_x, support_y, support_future=support_future[task])
             with torch.no_grad():
-                parts = query_loss_at(
+                parts = windows_loss_at(
                     learner.network,
                     params,
                     batch.query_x[task],
                     batch.query_y[task],
-                    learner.query_future(batch)[task],
+                    query_future[task],
                     support_x,
                     support_y,
                     None,
