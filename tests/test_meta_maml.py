@@ -18,6 +18,7 @@ from exoadapt.meta.maml import (
     MAMLConfig,
     adapt,
     encode,
+    inner_loop,
     loss_at,
     multi_step_weights,
     predict,
@@ -373,3 +374,24 @@ def test_a_rollout_loss_needs_the_velocity_rule_and_the_future():
         maml.meta_loss(sine_batch(config, NET.window, 1), maml.draw_noise())
     with pytest.raises(ValueError, match="support_future"):
         maml.pretrain_step(sine_batch(config, NET.window, 1))
+
+
+def test_an_inner_gradient_bound_rescales_each_step_to_that_norm():
+    maml = learner()
+    batch = sine_batch(RULE, NET.window, seed=6)
+    sx, sy = batch.support_x[0], batch.support_y[0]
+    params = {k: v.detach() for k, v in maml.params().items()}
+    (bounded,), _ = inner_loop(
+        maml.network, params, maml.names, 0.1, sx, sy, None, 1, max_grad_norm=1e-3
+    )
+    (free,), _ = inner_loop(maml.network, params, maml.names, 0.1, sx, sy, None, 1)
+    step_free = torch.sqrt(sum((free[k] - params[k]).square().sum() for k in params))
+    step_bounded = torch.sqrt(sum((bounded[k] - params[k]).square().sum() for k in params))
+    assert float(step_free) > 0.1 * 1e-3  # the bound binds
+    assert float(step_bounded) == pytest.approx(0.1 * 1e-3, rel=1e-4)
+    for k in params:  # the same direction
+        torch.testing.assert_close(
+            bounded[k] - params[k], (free[k] - params[k]) * step_bounded / step_free
+        )
+    with pytest.raises(ValueError, match="inner_max_grad_norm"):
+        MAMLConfig(inner_max_grad_norm=0.0)

@@ -13,3 +13,4 @@ query_windows: 32
 deploy_steps: 5
 max_grad_norm: null
 rollout_steps: 1     # losses over R-step rollouts (1: the next angle, the paper's loss)
+inner_max_grad_norm: null   # bound each inner step's gradient norm (rollout losses)

@@ -55,6 +55,7 @@ class NetworkModel:
     rates: float | torch.Tensor  # alpha, or (K, len(names)) learned rates
     rollout_steps: int  # the loss it was trained (and adapts) on: 1 = one step
     rule: VelocityRule | None  # the data's velocity rule for a rollout loss, else None
+    max_grad_norm: float | None  # its inner loop's gradient bound
 
     @classmethod
     def of(cls, model: ModelFile, velocity: VelocityRule) -> NetworkModel:
@@ -64,7 +65,9 @@ class NetworkModel:
         rates = model.inner_lrs if model.inner_lrs is not None else maml.inner_lr
         names = adapted_names(network, maml.adapted)
         rule = velocity if maml.rollout_steps > 1 else None
-        return cls(network, params, names, rates, maml.rollout_steps, rule)
+        return cls(
+            network, params, names, rates, maml.rollout_steps, rule, maml.inner_max_grad_norm
+        )
 
     def demo_futures(self, support_future: torch.Tensor) -> torch.Tensor:
         """The demonstration targets its loss reads: (M, S, rollout_steps)."""
@@ -127,7 +130,7 @@ def adaptation_path(
     def one(sx: torch.Tensor, sy: torch.Tensor, sf: torch.Tensor) -> list[Params]:
         adapted, _ = inner_loop(
             model.network, model.params, model.names, model.rates, sx, sy, None, steps,
-            support_future=sf, rule=model.rule,
+            support_future=sf, rule=model.rule, max_grad_norm=model.max_grad_norm,
         )  # fmt: skip
         return adapted
 

@@ -91,6 +91,9 @@ class MAMLConfig:
     # The losses' horizon: the MSE of R-step autoregressive rollouts from each window
     # (1: the next angle only, the paper's loss).
     rollout_steps: int = 1
+    # Rescale each inner step's gradient to at most this norm (None: never). Rollout losses
+    # vary a hundredfold between tasks (fast ones diverge at a rate slow ones need).
+    inner_max_grad_norm: float | None = None
     max_grad_norm: float | None = None  # clip the meta gradient's norm; None: no clipping
 
     def __post_init__(self) -> None:
@@ -110,8 +113,10 @@ class MAMLConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"maml.{name} must be positive, got {value}")
-        if self.max_grad_norm is not None and not self.max_grad_norm > 0:
-            raise ValueError(f"maml.max_grad_norm must be positive, got {self.max_grad_norm}")
+        for name in ("max_grad_norm", "inner_max_grad_norm"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise ValueError(f"maml.{name} must be positive, got {value}")
 
 
 @dataclass(frozen=True)
@@ -248,9 +253,12 @@ def inner_loop(
     first_order: bool = False,
     support_future: torch.Tensor | None = None,
     rule: VelocityRule | None = None,
+    max_grad_norm: float | None = None,
 ) -> tuple[list[Params], torch.Tensor]:
     """One task's inner loop: the parameters after each of ``steps`` gradient steps on the
     support loss, and the support loss at each step before its update, (steps,).
+    ``max_grad_norm``: each step's gradient (over the adapted tensors) is scaled down to
+    at most that norm, differentiably.
 
     ``rates``: alpha, or (K, len(names)) per step and adapted tensor (steps past K use
     row K-1). ``noises``: (steps, latent) noise for z, or None for the posterior mean.
@@ -282,6 +290,10 @@ def inner_loop(
             # Constants for the outer gradient: theta_{k+1} depends on theta_k only
             # through the identity (and on a learned rate).
             grads = {name: g.detach() for name, g in grads.items()}
+        if max_grad_norm is not None:
+            norm = torch.sqrt(sum(g.square().sum() for g in grads.values()))
+            factor = torch.clamp(max_grad_norm / (norm + 1e-12), max=1.0)
+            grads = {name: g * factor for name, g in grads.items()}
         current = dict(current)
         for index, name in enumerate(names):
             current[name] = current[name] - _rate(rates, step, index) * grads[name]
@@ -305,6 +317,7 @@ def task_meta_loss(
     query_future: torch.Tensor,
     noise: torch.Tensor,
     rule: VelocityRule | None = None,
+    inner_max_grad_norm: float | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """One task: (objective, final query LossParts as a (3,) tensor, support losses (K,)).
 
@@ -323,6 +336,7 @@ def task_meta_loss(
         first_order=first_order,
         support_future=support_future,
         rule=rule,
+        max_grad_norm=inner_max_grad_norm,
     )
 
     def query(step: int) -> LossParts:
@@ -357,6 +371,7 @@ def adapt(
     names: tuple[str, ...] | None = None,
     support_future: torch.Tensor | None = None,
     rule: VelocityRule | None = None,
+    max_grad_norm: float | None = None,
 ) -> Params:
     """Deployment: ``steps`` inner steps on one demonstration's windows (support_x
     (N, window, 2), support_y (N,)), z at the posterior mean; the rollout loss over
@@ -381,6 +396,7 @@ def adapt(
             steps,
             support_future=support_future,
             rule=rule,
+            max_grad_norm=max_grad_norm,
         )
     return {name: value.detach() for name, value in trajectory[-1].items()}
 
@@ -485,6 +501,7 @@ class MAML:
             query_future,
             noise,
             self.rule,
+            self.config.inner_max_grad_norm,
         )
 
     def futures(self, batch: MetaBatch) -> tuple[torch.Tensor, torch.Tensor]:
@@ -648,6 +665,7 @@ class MAML:
             names=self.names,
             support_future=support_future,
             rule=self.rule,
+            max_grad_norm=self.config.inner_max_grad_norm,
         )
 
     def state_dict(self) -> dict[str, Any]:
