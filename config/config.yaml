@@ -72,9 +72,10 @@ mlflow:
   experiments: [meta_training, sweeps, pretraining, evaluation]
 
 # Meta-training (the Hydra app python -m exoadapt.meta.train; its config is config/train/).
-# Rule meta_train (in `all`, about a minute on one thread: 300 meta-steps) and rule
-# pretrain, the fine-tuning baseline on the same budget (in `all`, about 15 s), both with
-# in_all; rule sweep, a grid over the MAML rates, is its own target: `snakemake sweep`.
+# Rule meta_train (in `all`, about 7 minutes on one thread: 300 meta-steps on 100 ms
+# rollouts) and rule pretrain, the fine-tuning baseline on the same budget (in `all`,
+# about 2 minutes), both with in_all; rule sweep, a grid over the MAML rates, is its own
+# target: `snakemake sweep`.
 train:
   in_all: true
   experiment: meta_training

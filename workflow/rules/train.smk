@@ -107,7 +107,7 @@ rule pretrain:
 
 # A grid sweep over the inner and outer rates (config/train/sweep/grid.yaml), trials run
 # one after another: one MLflow parent run in experiment sweeps, a child per trial. Not in
-# `all` (4 trials of the default experiment, several minutes): `snakemake sweep`.
+# `all` (4 trials of the default experiment, about half an hour): `snakemake sweep`.
 rule sweep:
     input:
         **META_TRAIN_INPUTS,

@@ -283,8 +283,9 @@ properties:
         type: boolean
         default: true
         description: >
-          meta-train (rule meta_train, about a minute) and pretrain the fine-tuning baseline
-          (rule pretrain, about 15 s) as part of `all`; a study with fewer
+          meta-train (rule meta_train, about 7 minutes) and pretrain the fine-tuning baseline
+          (rule pretrain, about 2 minutes), and evaluate them (rule evaluate), as part of
+          `all`; a study with fewer
           meta-training tasks than a meta-batch and its held-out tasks needs false
       experiment:
         type: string

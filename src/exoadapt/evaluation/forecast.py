@@ -15,9 +15,10 @@ inner rates; the parameters after every step 0 .. K are returned so that one pas
 the whole curve. It is ``inner_loop`` itself, vmapped over trajectories.
 
 Training from scratch (``scratch_parameters``): the same network, freshly initialised
-from the seed, trained on the demonstration alone with Adam (full batch) on the meta
-model's loss (one step, or its rollouts), each trajectory its own network; vmapped the
-same way, Adam written out as a pure update.
+from the seed, trained on the demonstration alone with Adam (full batch), each
+trajectory its own network; vmapped the same way, Adam written out as a pure update. It
+trains on the one-step loss even where the meta model's is a rollout's: 300 Adam steps on
+10-step rollouts would cost ten times as much (about half an hour for the default set).
 
 Baselines without parameters: zero-order hold (``q_{t+h} = q_t``) and constant velocity
 (``q_{t+h} = q_t + h dq_t / rate``, with the window's last, causal, dq).
@@ -37,8 +38,8 @@ from exoadapt.meta.maml import (
     adapted_names,
     encode,
     inner_loop,
+    loss_at,
     predict,
-    windows_loss_at,
 )
 from exoadapt.model.network import TaskNetwork
 from exoadapt.model.rollout import Step, VelocityRule
@@ -169,18 +170,12 @@ def scratch_parameters(
     lr: float,
     betas: tuple[float, float] = (0.9, 0.999),
     eps: float = 1e-8,
-    *,
-    support_future: torch.Tensor | None = None,
-    rule: VelocityRule | None = None,
 ) -> Params:
-    """Per-trajectory parameters (M, ...) after ``steps`` Adam steps on the network loss
-    (z at the posterior mean; over rollouts of ``support_future`` (M, S, R) with ``rule``)
-    over each trajectory's demonstration, from ``initial``."""
-    if support_future is None:
-        support_future = support_y.unsqueeze(-1)
+    """Per-trajectory parameters (M, ...) after ``steps`` Adam steps on the one-step network
+    loss (z at the posterior mean) over each trajectory's demonstration, from ``initial``."""
 
-    def loss(p: Params, sx: torch.Tensor, sy: torch.Tensor, sf: torch.Tensor) -> torch.Tensor:
-        return windows_loss_at(network, p, sx, sy, sf, sx, sy, None, rule).total
+    def loss(p: Params, sx: torch.Tensor, sy: torch.Tensor) -> torch.Tensor:
+        return loss_at(network, p, sx, sy, sx, sy, None).total
 
     gradient = vmap(grad(loss))
     params = batched(initial, support_x.shape[0])
@@ -188,7 +183,7 @@ def scratch_parameters(
     second = {name: torch.zeros_like(value) for name, value in params.items()}
     with torch.no_grad():
         for step in range(1, steps + 1):
-            grads = gradient(params, support_x, support_y, support_future)
+            grads = gradient(params, support_x, support_y)
             for name, g in grads.items():
                 first[name] = betas[0] * first[name] + (1 - betas[0]) * g
                 second[name] = betas[1] * second[name] + (1 - betas[1]) * g.square()

@@ -7,7 +7,8 @@ Methods (``METHODS``):
   budget as meta-training, ``train.objective=pretrain``), fine-tuned with the same steps,
   rates and demonstration;
 - ``scratch``: the same network freshly initialised and trained on the demonstration
-  alone (``scratch_steps`` Adam steps, full batch, the meta model's loss);
+  alone (``scratch_steps`` Adam steps, full batch, the one-step loss: see
+  ``forecast.scratch_parameters``);
 - ``promp``: a ProMP learned from the demonstration's segments, conditioned on the
   observed window (``exoadapt.evaluation.primitives``);
 - ``zero_order_hold`` and ``constant_velocity``: no learning.
@@ -102,8 +103,6 @@ def score_chunk(
         sy,
         settings.scratch_steps,
         settings.scratch_lr,
-        support_future=meta.demo_futures(sf),
-        rule=meta.rule,
     )
     forecast = network_forecast(meta.network, scratch, sx, sy, qx, longest, norm, rate)
     scores[("scratch", settings.scratch_steps)] = horizon_rmse(forecast, truth, horizons)
