@@ -90,7 +90,7 @@ def test_the_predictor_adapts_as_deployment_does(rollout_steps):
         assert torch.allclose(predictor.params[name], value), name
     assert any(not torch.equal(predictor.params[k], params[k]) for k in params)
     times = np.arange(30) / RATE_HZ
-    # The traced fast path predicts what the functional network does.
+    # The numpy fast path predicts what the functional network does.
     x = torch.from_numpy(predictor.window_features(times, q[:30])).unsqueeze(0)
     with torch.no_grad():
         reference = predict(network, expected, x, predictor.z.unsqueeze(0))

@@ -4,6 +4,7 @@ computed by hand, parsing, quantisation bounds, and malformed frames refused."""
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -109,6 +110,35 @@ def test_quantisation_round_trip_is_within_half_a_level(device):
     for name, bits in COMMAND_BITS.items():
         step = resolution(getattr(protocol, name), bits)
         assert abs(getattr(decoded, name) - getattr(COMMAND, name)) <= step / 2 * (1 + 1e-9)
+
+
+def _level_by_fractions(value: float, span, bits: int) -> int:
+    """The definition, in rational arithmetic: floor((x - low) levels / width + 1/2)."""
+    share = (Fraction(span.clamp(value)) - Fraction(span.low)) / (
+        Fraction(span.high) - Fraction(span.low)
+    )
+    return math.floor(share * ((1 << bits) - 1) + Fraction(1, 2))
+
+
+@pytest.mark.parametrize("device", [V2, V3], ids=["v2", "v3"])
+def test_fixed_point_equals_rational_arithmetic_on_halves_ends_and_random_values(device):
+    rng = np.random.default_rng(2)
+    for name, bits in COMMAND_BITS.items():
+        span = getattr(device.protocol, name)
+        levels = (1 << bits) - 1
+        codes = np.arange(0, levels + 1, max(1, levels // 500))
+        # Exact level values and the halves between them (as near as floats get), the
+        # ends, beyond the ends, tiny values, and random ones.
+        exact = [from_fixed(int(c), span, bits) for c in codes]
+        halves = [span.low + (c + 0.5) * span.width / levels for c in codes]
+        nudged = [math.nextafter(h, side) for h in halves for side in (-math.inf, math.inf)]
+        special = [span.low, span.high, span.low - 1, span.high + 1, 0.0, -0.0, 5e-324, 1e-300]
+        values = [*exact, *halves, *nudged, *special, *rng.uniform(span.low, span.high, 2000)]
+        for value in values:
+            assert to_fixed(value, span, bits) == _level_by_fractions(value, span, bits), (
+                name,
+                value,
+            )
 
 
 def test_a_non_finite_value_is_never_encoded():

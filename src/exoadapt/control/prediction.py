@@ -11,10 +11,7 @@ the backward difference, and the 12-bit velocity field is coarser.
 
 from __future__ import annotations
 
-import copy
 import json
-import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +23,7 @@ from exoadapt.dataset.windows import MANIFEST_NAME, Normalisation
 from exoadapt.errors import InputError
 from exoadapt.meta.checkpoint import ModelFile, read_model_file
 from exoadapt.meta.maml import Params, adapt, encode
-from exoadapt.model.network import TaskNetwork
+from exoadapt.model.inference import FrozenPredictor
 from exoadapt.model.rollout import VelocityRule
 
 DEMO_WINDOWS = 128  # as the evaluation's demonstration (config evaluation.support_windows)
@@ -102,6 +99,7 @@ class NetworkPredictor:
         self.rate_hz = float(rate_hz)
         self.window = model.network_config.window
         self.history_s = (self.window + 1) / self.rate_hz
+        self._lookback = np.arange(self.window, -1, -1) / self.rate_hz  # the grid, newest last
         self.network = model.network()
         maml = model.maml_config
         params: Params = {k: v.detach() for k, v in self.network.named_parameters()}
@@ -127,13 +125,16 @@ class NetworkPredictor:
         else:  # no demonstration: the prior's mean
             self.z = torch.zeros(model.network_config.latent_dim)
         self.params = params
-        still = np.full(self.window + 1, normalisation.q_mean)
-        example = torch.from_numpy(
-            self.window_features(np.arange(self.window + 1) / self.rate_hz, still)
-        ).unsqueeze(0)
-        self._forward = inference_function(self.network, params, example, self.z.unsqueeze(0))
-        # The first inference allocates and is slow: pay for it here, not in the loop.
-        self.predict(np.arange(self.window + 1) / self.rate_hz, still, np.zeros_like(still))
+        # The adapted predictor in numpy: a few microseconds a window (exoadapt.model.inference).
+        self._forward = FrozenPredictor(
+            self.network.predictor,
+            {
+                k.removeprefix("predictor."): v
+                for k, v in params.items()
+                if k.startswith("predictor.")
+            },
+            self.z,
+        )
 
     @classmethod
     def from_files(
@@ -147,32 +148,11 @@ class NetworkPredictor:
 
     def window_features(self, times: NDArray[np.float64], q: NDArray[np.float64]) -> np.ndarray:
         """The network's (window, 2) input from a measured history (any sampling)."""
-        grid = times[-1] - np.arange(self.window, -1, -1) / self.rate_hz
-        resampled = np.interp(grid, times, q)  # held before the first sample
+        resampled = np.interp(times[-1] - self._lookback, times, q)  # held before the first sample
         return features(resampled, self.normalisation, self.rate_hz)
 
     def predict(
         self, times: NDArray[np.float64], q: NDArray[np.float64], dq: NDArray[np.float64]
     ) -> float:
-        x = torch.from_numpy(self.window_features(times, q)).unsqueeze(0)
-        with torch.inference_mode():
-            angle = self._forward(x, self.z.unsqueeze(0))
-        return float(self.normalisation.angle_rad(float(angle[0])))
-
-
-def inference_function(
-    network: TaskNetwork, params: Params, x: torch.Tensor, z: torch.Tensor
-) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
-    """The predictor at ``params`` as a traced TorchScript function of (window, z), equal
-    to ``exoadapt.meta.maml.predict`` (tested). One window costs about 0.06 ms this way
-    against 0.28 ms through ``functional_call`` (torch 2.13, one thread), which keeps a
-    control cycle that runs the predictor within its 0.5 ms budget."""
-    predictor = copy.deepcopy(network.predictor).eval().requires_grad_(False)
-    with torch.no_grad():
-        for name, value in predictor.named_parameters():
-            value.copy_(params[f"predictor.{name}"])
-    with warnings.catch_warnings():
-        # torch.jit is deprecated for torch.export, whose module runs 4x slower here.
-        warnings.simplefilter("ignore", DeprecationWarning)
-        with torch.inference_mode():
-            return torch.jit.trace(predictor, (x, z))
+        angle = self._forward(self.window_features(times, q))
+        return float(self.normalisation.angle_rad(angle))

@@ -22,7 +22,6 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Protocol
@@ -137,6 +136,36 @@ class Lockstep:
         self.wait_until(self.now() + self.emulator.plant.timestep_s)
 
 
+class MeasuredHistory:
+    """The newest ``size`` measured samples (t, q, dq) as one contiguous (n, 3) array, with
+    no copy per prediction: each sample is written twice, ``size`` rows apart, so the
+    newest ``size`` rows are always one slice."""
+
+    def __init__(self, size: int) -> None:
+        if size < 1:
+            raise ValueError(f"a history holds at least one sample, not {size}")
+        self._size = size
+        self._rows = np.zeros((2 * size, 3))
+        self._count = 0
+        self.newest_time: float | None = None
+
+    def __len__(self) -> int:
+        return min(self._count, self._size)
+
+    def append(self, t: float, q: float, dq: float) -> None:
+        slot = self._count % self._size
+        self._rows[slot] = self._rows[slot + self._size] = (t, q, dq)
+        self._count += 1
+        self.newest_time = t
+
+    def samples(self) -> np.ndarray:
+        """(n, 3), oldest first; a view, valid until the next ``append``."""
+        if self._count <= self._size:
+            return self._rows[: self._count]
+        start = self._count % self._size
+        return self._rows[start : start + self._size]
+
+
 @dataclass(frozen=True)
 class LoopSettings:
     duration_s: float
@@ -212,7 +241,7 @@ class ControlLoop:
         # Only what the predictor reads: the history becomes an array at every prediction.
         kept_s = max(settings.history_s, predictor.history_s)
         keep = max(2, math.ceil(kept_s * settings.rate_hz) + 2)
-        self._history: deque[tuple[float, float, float]] = deque(maxlen=keep)
+        self._history = MeasuredHistory(keep)
         # In simulated time the loop cannot stall: no watchdog.
         self.watchdog = (
             Watchdog(device.limits.watchdog_s, self._watchdog_fired)
@@ -308,16 +337,20 @@ class ControlLoop:
         dq = reply.velocity if reply else math.nan
         if reply is not None:
             assert telemetry is not None
-            if not self._history or telemetry.received_at > self._history[-1][0]:
-                self._history.append((telemetry.received_at, q, dq))
+            if (
+                self._history.newest_time is None
+                or telemetry.received_at > self._history.newest_time
+            ):
+                self._history.append(telemetry.received_at, q, dq)
         newest = self.reference.latest
-        fresh = bool(self._history) and (
-            newest is None or prediction_time(self._history[-1][0], self.predictor) > newest[0]
+        newest_sample = self._history.newest_time
+        fresh = newest_sample is not None and (
+            newest is None or prediction_time(newest_sample, self.predictor) > newest[0]
         )
         # No new sample since the last prediction: nothing to predict from (the reference
         # holds; stale telemetry is the monitor's to stop for).
         if now >= next_prediction and fresh:
-            history = np.asarray(self._history)
+            history = self._history.samples()
             try:
                 step_predictor(
                     self.predictor, self.reference, history[:, 0], history[:, 1], history[:, 2]

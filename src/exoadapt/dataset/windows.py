@@ -104,8 +104,11 @@ class Normalisation:
 
     def features(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """(N, 2) float32: normalised angle, normalised velocity."""
-        velocity = (np.asarray(dq, dtype=np.float64) - self.dq_mean) / self.dq_std
-        return np.stack([self.angle(q), velocity], axis=-1).astype(np.float32)
+        angle = self.angle(q)
+        out = np.empty((len(angle), 2), dtype=np.float32)  # cast on assignment, as astype
+        out[:, 0] = angle
+        out[:, 1] = (np.asarray(dq, dtype=np.float64) - self.dq_mean) / self.dq_std
+        return out
 
     def angle(self, q_rad: np.ndarray) -> np.ndarray:
         return (np.asarray(q_rad, dtype=np.float64) - self.q_mean) / self.q_std
