@@ -14,7 +14,9 @@ Reported: ``rate_hz`` (cycles / duration), ``period_p50_ms``, ``period_p99_ms`` 
 start of consecutive cycles), ``compute_p99_ms`` (a cycle's start to its command on the
 bus: telemetry, predictor when due, control law, limits, checks, packing, send),
 ``missed_deadlines_pct`` (cycles that ended after the next one should have started), and
-the same period statistics of the bare loop with ``period_p99_ratio_vs_bare``. Targets:
+the same period statistics of the bare loop with ``period_p99_ratio_vs_bare``, and
+``lockstep_compute_p50_ms``/``_p99_ms``: the same session in lockstep timing, where the
+emulator's threads are still while the loop computes (the cycle's own cost). Targets:
 ``compute_p99_ms`` at most 0.5, ``period_p99_ms`` at most 1.0 on an idle machine; a 500 Hz
 period is 2 ms by design, so ``period_jitter_p99_ms`` (|period - 2 ms|) is reported for it.
 """
@@ -97,6 +99,16 @@ def run() -> dict:
         summary = run_session(request, device=device)
         wall = time.perf_counter() - started
         telemetry = read_telemetry(Path(folder) / "session" / "telemetry")
+        # The same session in lockstep: the emulator waits while the loop computes, so this
+        # is the cycle's own cost with nothing else running in the process.
+        lockstep = dataclasses.replace(
+            request,
+            out=Path(folder) / "lockstep",
+            channel=f"{request.channel}-l",
+            timing="lockstep",
+        )
+        run_session(lockstep, device=device)
+        alone = read_telemetry(lockstep.out / "telemetry")["compute_s"].dropna().to_numpy() * 1e3
     periods = np.diff(telemetry["t"].to_numpy()) * 1e3
     compute = telemetry["compute_s"].dropna().to_numpy() * 1e3
     bare = bare_loop(RATE_HZ, DURATION_S) * 1e3
@@ -119,6 +131,8 @@ def run() -> dict:
         "bare_period_jitter_p99_ms": round(float(np.percentile(np.abs(bare - nominal), 99)), 4),
         "compute_p50_ms": round(float(np.percentile(compute, 50)), 4),
         "compute_p99_ms": round(float(np.percentile(compute, 99)), 4),
+        "lockstep_compute_p50_ms": round(float(np.percentile(alone, 50)), 4),
+        "lockstep_compute_p99_ms": round(float(np.percentile(alone, 99)), 4),
         "missed_deadlines_pct": round(100.0 * summary["missed_deadlines"] / max(cycles, 1), 3),
         "bare_period_p50_ms": round(float(np.percentile(bare, 50)), 4),
         "bare_period_p99_ms": round(bare_p99, 4),
