@@ -27,6 +27,9 @@ from exoadapt.model.inference import FrozenPredictor
 from exoadapt.model.rollout import VelocityRule
 
 DEMO_WINDOWS = 128  # as the evaluation's demonstration (config evaluation.support_windows)
+# Model metadata of an adapted model file: the latent its predictor runs with (written by
+# exoadapt.subjects.adaptation; such a file is used as it is, not adapted again).
+ADAPTED_Z = "adapted_z"
 
 
 @dataclass(frozen=True)
@@ -122,6 +125,10 @@ class NetworkPredictor:
             )
             with torch.no_grad():
                 self.z, _ = encode(self.network, params, demo.x, demo.y)
+        elif ADAPTED_Z in model.metadata:  # adapted already (exoadapt.subjects.adaptation)
+            self.z = torch.tensor(model.metadata[ADAPTED_Z], dtype=torch.float32)
+            if self.z.shape != (model.network_config.latent_dim,):
+                raise ValueError(f"an adapted latent of {self.z.shape}, not the network's")
         else:  # no demonstration: the prior's mean
             self.z = torch.zeros(model.network_config.latent_dim)
         self.params = params

@@ -100,14 +100,19 @@ class SessionRequest:
     # "real": wall-clock time; "lockstep": the emulator's simulated time (virtual only),
     # deterministic and faster than real time
     timing: str = "real"
+    # Worn but unpowered: zero commands, the motion recorded (a demonstration); needs no
+    # reference
+    unpowered: bool = False
 
     def __post_init__(self) -> None:
         if self.interface not in INTERFACES:
             raise ValueError(f"interface must be one of {INTERFACES}, got {self.interface!r}")
         if self.arm not in ARMS:
             raise ValueError(f"arm must be one of {ARMS}, got {self.arm!r}")
-        if (self.replay is None) == (self.model is None):
-            raise ValueError("give one reference: a replay or a model")
+        if self.replay is not None and self.model is not None:
+            raise ValueError("give one reference: a replay or a model, not both")
+        if self.replay is None and self.model is None and not self.unpowered:
+            raise ValueError("an assisted session needs a reference: a replay or a model")
         if self.timing not in TIMINGS:
             raise ValueError(f"timing must be one of {TIMINGS}, got {self.timing!r}")
         if self.timing == "lockstep" and self.interface != "virtual":
@@ -124,8 +129,11 @@ def elbow_angles(path: Path, arm: str) -> tuple[np.ndarray, np.ndarray]:
     return t, q
 
 
-def request_predictor(request: SessionRequest) -> tuple[Predictor, float]:
-    """The session's predictor and the angle (rad) its motion starts from."""
+def request_predictor(request: SessionRequest) -> tuple[Predictor | None, float]:
+    """The session's predictor (None for an unpowered one without a reference) and the
+    angle (rad) its motion starts from."""
+    if request.replay is None and request.model is None:
+        return None, 1.0
     if request.replay is not None:
         t, q = elbow_angles(request.replay, request.arm)
         return ReplayPredictor(t, q, lead_s=request.lead_s, start_s=0.0), float(q[0])
@@ -171,11 +179,14 @@ def run_session(
     device: Device | None = None,
     predictor: Predictor | None = None,
     on_time: Callable[[float], None] | None = None,
+    load: LoadModel | None = None,
 ) -> dict:
     """Run ``request``; the summary (also written to ``summary.json``). ``emulator_setup``
-    (virtual only) is called with the emulator once it runs, e.g. to inject a fault.
-    ``device`` and ``predictor`` replace the device file's and the replay (tests, other
-    predictors); ``on_time`` (lockstep only) sees the simulated time after every wait."""
+    (virtual only) is called with the emulator once it runs, e.g. to inject a fault or to
+    put a wearer in it. ``device`` and ``predictor`` replace the device file's and the
+    request's reference (tests, other predictors); ``load`` the controller's nominal
+    gravity model (a subject's); ``on_time`` (lockstep only) sees the simulated time after
+    every wait."""
     device = device or read_device(request.device_file, request.firmware)
     device = device.at_rate(request.rate_hz)
     if request.reply_timeout_s is not None:
@@ -229,7 +240,8 @@ def run_session(
                 duration_s=request.duration_s,
                 rate_hz=request.rate_hz,
                 gains=PDGains(request.kp, request.kd),
-                load=LoadModel().with_load(request.load_kg),
+                load=load or LoadModel().with_load(request.load_kg),
+                unpowered=request.unpowered,
             ),
             writer.append,
             monitor=SafetyMonitor(device, estop=estop),
@@ -249,10 +261,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--subject", required=True)
     parser.add_argument("--task", required=True)
     parser.add_argument("--out", required=True, type=Path, help="the session's folder")
-    reference = parser.add_mutually_exclusive_group(required=True)
+    reference = parser.add_mutually_exclusive_group()
     reference.add_argument("--model", type=Path, help="a model file (results/train/...)")
     reference.add_argument("--replay", type=Path, help="an elbow table to replay")
     parser.add_argument("--demo", type=Path, help="the demonstration --model adapts on")
+    parser.add_argument(
+        "--unpowered",
+        action="store_true",
+        help="worn but unpowered: record a demonstration (no reference needed)",
+    )
     parser.add_argument("--dataset", type=Path, default=Path("results/dataset"))
     parser.add_argument("--arm", default="right", choices=ARMS)
     parser.add_argument("--interface", default="virtual", choices=INTERFACES)
@@ -279,29 +296,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-    request = SessionRequest(
-        subject=args.subject,
-        task=args.task,
-        out=args.out,
-        replay=args.replay,
-        model=args.model,
-        demo=args.demo,
-        dataset=args.dataset,
-        arm=args.arm,
-        interface=args.interface,
-        channel=args.channel,
-        duration_s=args.duration,
-        rate_hz=args.rate,
-        kp=args.kp,
-        kd=args.kd,
-        load_kg=args.load,
-        lead_s=args.lead,
-        firmware=args.firmware,
-        device_file=args.device,
-        reply_timeout_s=args.reply_timeout,
-        timing=args.timing,
-    )
     try:
+        request = SessionRequest(
+            subject=args.subject,
+            task=args.task,
+            out=args.out,
+            replay=args.replay,
+            model=args.model,
+            demo=args.demo,
+            dataset=args.dataset,
+            arm=args.arm,
+            interface=args.interface,
+            channel=args.channel,
+            duration_s=args.duration,
+            rate_hz=args.rate,
+            kp=args.kp,
+            kd=args.kd,
+            load_kg=args.load,
+            lead_s=args.lead,
+            firmware=args.firmware,
+            device_file=args.device,
+            reply_timeout_s=args.reply_timeout,
+            timing=args.timing,
+            unpowered=args.unpowered,
+        )
         summary = run_session(request)
     except (InputError, ValueError) as error:
         log.error("%s", error)

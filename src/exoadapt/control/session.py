@@ -136,6 +136,16 @@ class Lockstep:
         self.wait_until(self.now() + self.emulator.plant.timestep_s)
 
 
+class _Unpowered:
+    """Stands in for the predictor of an unpowered session (never called)."""
+
+    rate_hz = 100.0
+    history_s = 0.0
+
+    def predict(self, times: np.ndarray, q: np.ndarray, dq: np.ndarray) -> float:
+        raise AssertionError("an unpowered session predicts nothing")
+
+
 class MeasuredHistory:
     """The newest ``size`` measured samples (t, q, dq) as one contiguous (n, 3) array, with
     no copy per prediction: each sample is written twice, ``size`` rows apart, so the
@@ -174,6 +184,9 @@ class LoopSettings:
     load: LoadModel = field(default_factory=LoadModel)
     startup_timeout_s: float = 0.5  # the first reply after entering motor mode
     history_s: float = 0.0  # measured history kept, at least the predictor's history_s
+    # Worn but unpowered (a demonstration): motor mode with zero commands every cycle, so
+    # the drive reports the arm's motion while it applies no torque; no predictor runs.
+    unpowered: bool = False
 
     def __post_init__(self) -> None:
         if not (self.duration_s > 0 and self.rate_hz > 0):
@@ -222,7 +235,7 @@ class ControlLoop:
         self,
         driver: MotorDriver,
         device: Device,
-        predictor: Predictor,
+        predictor: Predictor | None,
         settings: LoopSettings,
         record: Callable[[CycleRow], None],
         monitor: SafetyMonitor | None = None,
@@ -230,16 +243,18 @@ class ControlLoop:
     ) -> None:
         self.driver = driver
         self.device = device
-        self.predictor = predictor
         self.settings = settings
         self.record = record
         self.monitor = monitor or SafetyMonitor(device)
         self.pacer = pacer or RealTime()
         self.clock = self.pacer.now
+        if predictor is None and not settings.unpowered:
+            raise ValueError("an assisted session needs a predictor")
         self.budget = ThermalBudget(device.limits)
-        self.reference = Reference.for_rate(predictor.rate_hz)
+        self.predictor = predictor or _Unpowered()
+        self.reference = Reference.for_rate(self.predictor.rate_hz)
         # Only what the predictor reads: the history becomes an array at every prediction.
-        kept_s = max(settings.history_s, predictor.history_s)
+        kept_s = max(settings.history_s, self.predictor.history_s)
         keep = max(2, math.ceil(kept_s * settings.rate_hz) + 2)
         self._history = MeasuredHistory(keep)
         # In simulated time the loop cannot stall: no watchdog.
@@ -349,7 +364,7 @@ class ControlLoop:
         )
         # No new sample since the last prediction: nothing to predict from (the reference
         # holds; stale telemetry is the monitor's to stop for).
-        if now >= next_prediction and fresh:
+        if now >= next_prediction and fresh and not self.settings.unpowered:
             history = self._history.samples()
             try:
                 step_predictor(
@@ -365,7 +380,9 @@ class ControlLoop:
         command: MITCommand | None = None
         limited: list[str] = []
         torque = math.nan
-        if reply is not None:
+        if reply is not None and self.settings.unpowered:
+            command, torque, q_reference = MITCommand.zero(), 0.0, math.nan
+        elif reply is not None:
             try:
                 wanted = control_command(
                     q, dq, q_reference, self.settings.gains, self.settings.load

@@ -1,0 +1,1 @@
+"""A subject's experiment: settings, sessions, adaptation and summaries."""

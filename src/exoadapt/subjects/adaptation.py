@@ -1,0 +1,83 @@
+"""Adaptation of the meta-learned model to one subject and task: deployment's five steps
+on the unpowered demonstration (``exoadapt.control.prediction.NetworkPredictor``), saved
+as a model file the session runner loads without adapting again, with the policy
+features the t-SNE figures use.
+
+Policy features (DESIGN section 5, "t-SNE"): ``parameter_change``, the flattened change of
+every adapted parameter (adapted minus meta-learned, in ``named_parameters`` order), the
+main definition; and ``encoder_mean``, the task encoder's mean of q(z | demonstration).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from exoadapt.control.prediction import ADAPTED_Z, NetworkPredictor, read_normalisation
+from exoadapt.control.runner import elbow_angles
+from exoadapt.errors import InputError
+from exoadapt.io import atomic_path
+from exoadapt.meta.checkpoint import ModelFile, read_model_file, write_model_file
+
+
+def adapted_model_file(meta: ModelFile, predictor: NetworkPredictor, demo_sha256: str) -> ModelFile:
+    """The adapted parameters as a model file; the latent and the provenance in metadata."""
+    state = {name: value.detach().clone() for name, value in predictor.params.items()}
+    metadata = {
+        **meta.metadata,
+        ADAPTED_Z: [float(v) for v in predictor.z.detach().reshape(-1)],
+        "adapted_on_sha256": demo_sha256,
+        "adaptation_steps": int(meta.maml_config.deploy_steps),
+    }
+    return ModelFile(meta.network_config, meta.maml_config, state, meta.inner_lrs, metadata)
+
+
+def policy_features(meta: ModelFile, predictor: NetworkPredictor) -> dict[str, np.ndarray]:
+    network = meta.network()
+    change = [
+        (predictor.params[name].detach() - value.detach()).reshape(-1)
+        for name, value in network.named_parameters()
+    ]
+    return {
+        "parameter_change": torch.cat(change).numpy().astype(np.float32),
+        "encoder_mean": predictor.z.detach().reshape(-1).numpy().astype(np.float32),
+    }
+
+
+def adapt_to_demonstration(
+    model_path: Path,
+    dataset_dir: Path,
+    demo_table: Path,
+    arm: str,
+    out_model: Path,
+    out_features: Path,
+) -> dict:
+    """Adapt on one arm of the demonstration; write the adapted model and its features."""
+    meta = read_model_file(model_path)
+    normalisation, rate_hz = read_normalisation(dataset_dir)
+    t, q = elbow_angles(demo_table, arm)
+    if abs(np.median(np.diff(t)) * rate_hz - 1) > 0.01:
+        raise InputError(demo_table, f"not sampled at the dataset's {rate_hz} Hz", "t")
+    predictor = NetworkPredictor(meta, normalisation, rate_hz, demonstration_q=q)
+    demo_sha256 = hashlib.sha256(Path(demo_table).read_bytes()).hexdigest()
+    write_model_file(out_model, adapted_model_file(meta, predictor, demo_sha256))
+    features = policy_features(meta, predictor)
+    with atomic_path(out_features) as temporary, open(temporary, "wb") as handle:
+        np.savez(handle, **features)
+    return {
+        "arm": arm,
+        "demo_samples": len(q),
+        "steps": int(meta.maml_config.deploy_steps),
+        "parameter_change_norm": float(np.linalg.norm(features["parameter_change"])),
+    }
+
+
+def read_policy_features(path: Path) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            return {name: archive[name] for name in archive.files}
+    except (OSError, ValueError) as error:
+        raise InputError(path, f"not a policy feature file: {error}") from None

@@ -1,0 +1,143 @@
+"""The per-subject experiment's settings (config blocks ``sessions`` and ``hardware``) and
+the unit it runs on: one subject doing one task.
+
+Protocol, per subject, task and arm (as in the paper, with the twin's additions named):
+a demonstration with the exoskeleton worn but unpowered; adaptation of the meta-learned
+model on it in five steps; familiarisation trials (the twin's wearer learns what the
+device does; recorded, not scored); the assisted trials that are scored; and the
+unassisted baseline, the arm without the device.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from exoadapt.anthropometry import GravityModel, SegmentParameters, SubjectProfile
+from exoadapt.catalogue.cohort import Person
+from exoadapt.catalogue.tasks import Task
+from exoadapt.control.controller import LoadModel
+from exoadapt.control.device import DEVICE_FILE, Device, read_device
+from exoadapt.control.plant import GRAVITY_M_S2
+
+INTERFACES = ("virtual", "socketcan")
+SUPPORTS = ("sustained", "full")
+
+
+@dataclass(frozen=True)
+class SessionProtocol:
+    """How each subject's sessions run (config ``sessions``)."""
+
+    trial_duration_s: float = 10.0  # each session's length (the performance is cut to it)
+    familiarisation_trials: int = 2
+    assisted_trials: int = 5
+    rate_hz: float = 500.0
+    kp: float = 20.0  # N m/rad, the controller's stiffness about the reference
+    kd: float = 0.5  # N m s/rad
+    timing: str = "lockstep"  # the twin in simulated time ("real": wall clock)
+    # "sustained": the gravity compensation scaled so that its peak is the motor's
+    # continuous torque (what the drive can hold for a whole session); "full": the paper's
+    # g_hat(q) = m g l sin q, clipped by the drive's limits (heavy loads then run into the
+    # thermal budget and the support changes within a trial).
+    gravity_support: str = "sustained"
+
+    def __post_init__(self) -> None:
+        if not (self.trial_duration_s > 1 and self.rate_hz > 0):
+            raise ValueError("sessions: trial_duration_s must exceed 1 s and rate_hz be > 0")
+        if self.assisted_trials < 1 or self.familiarisation_trials < 0:
+            raise ValueError("sessions: at least one assisted trial, familiarisation >= 0")
+        if self.timing not in ("lockstep", "real"):
+            raise ValueError(f"sessions.timing must be lockstep or real, got {self.timing!r}")
+        if self.gravity_support not in SUPPORTS:
+            raise ValueError(f"sessions.gravity_support must be one of {SUPPORTS}")
+
+    @classmethod
+    def from_config(cls, block: Mapping[str, Any]) -> SessionProtocol:
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in block.items() if k in names})
+
+    def trial_labels(self) -> list[tuple[str, bool]]:
+        """(label, scored) of every powered trial in order."""
+        return [
+            (f"familiarisation_{k}", False) for k in range(1, self.familiarisation_trials + 1)
+        ] + [(f"assisted_{k}", True) for k in range(1, self.assisted_trials + 1)]
+
+
+@dataclass(frozen=True)
+class HardwareSetup:
+    """Where the sessions run (config ``hardware``): the twin (``virtual``) or a real rig."""
+
+    interface: str = "virtual"
+    channel: str = "can0"
+    motor_ids: Mapping[str, int] = field(default_factory=lambda: {"right": 1, "left": 2})
+    firmware: str | None = None  # None: the device file's
+    device_file: Path = DEVICE_FILE
+
+    def __post_init__(self) -> None:
+        if self.interface not in INTERFACES:
+            raise ValueError(f"hardware.interface must be one of {INTERFACES}")
+
+    @property
+    def simulated(self) -> bool:
+        return self.interface == "virtual"
+
+    @classmethod
+    def from_config(cls, block: Mapping[str, Any], repo: Path) -> HardwareSetup:
+        device_file = Path(block.get("device_file", DEVICE_FILE))
+        return cls(
+            interface=block.get("interface", "virtual"),
+            channel=block.get("channel", "can0"),
+            motor_ids=dict(block.get("motor_ids", {"right": 1, "left": 2})),
+            firmware=block.get("firmware"),
+            device_file=device_file if device_file.is_absolute() else repo / device_file,
+        )
+
+    def device(self, arm: str) -> Device:
+        device = read_device(self.device_file, self.firmware)
+        return dataclasses.replace(device, motor_id=int(self.motor_ids[arm]))
+
+
+@dataclass(frozen=True)
+class StudyUnit:
+    """One subject doing one task: who, what, and the subject's arm segments."""
+
+    person: Person
+    task: Task
+    segments: Mapping[str, SegmentParameters]
+    gravity: Mapping[str, GravityModel]  # per arm used
+    seed: int
+
+    @classmethod
+    def of(cls, profile: SubjectProfile, task: Task, seed: int) -> StudyUnit:
+        gravity = {model.arm: model for model in profile.gravity if model.task == task.id}
+        missing = [arm for arm in task.sides if arm not in gravity]
+        if missing:
+            raise ValueError(f"the profile of {profile.person.id} has no {task.id} {missing} arm")
+        return cls(profile.person, task, profile.segments, gravity, seed)
+
+    @property
+    def arms(self) -> tuple[str, ...]:
+        return tuple(self.task.sides)
+
+
+def controller_load(
+    gravity: GravityModel,
+    exo_link_moment_kg_m: float,
+    exo_link_mass_kg: float,
+    device: Device,
+    support: str,
+) -> LoadModel:
+    """The controller's g_hat for one arm: the subject's forearm, hand and load (the
+    profile's lumped model) plus the exoskeleton's link, scaled for ``support``."""
+    moment = gravity.mass_kg * gravity.moment_arm_m + exo_link_moment_kg_m
+    mass = gravity.mass_kg + exo_link_mass_kg
+    scale = 1.0
+    if support == "sustained":
+        scale = min(1.0, device.limits.continuous_torque_nm / (moment * GRAVITY_M_S2))
+    if not (math.isfinite(scale) and scale > 0):
+        raise ValueError(f"cannot scale a gravity model of moment {moment} kg m")
+    return LoadModel.lumped(mass * scale, moment / mass)

@@ -1,0 +1,331 @@
+"""A subject's sessions on one task, through the hardware runner
+(``exoadapt.control.runner.run_session``): the unpowered demonstration, the powered trials,
+and (on the twin) the unassisted baseline.
+
+On the twin (``hardware.interface: virtual``) every session puts the simulated wearer
+(``exoadapt.twin.wearer``) into the emulator's plant, with a new performance of the task
+for each session and the wearer's model of the assistance carried from trial to trial.
+On a real rig the same sessions run against the motors, the wearer being the subject;
+nothing is simulated and no human torque is recorded.
+
+Each session folder holds the runner's ``telemetry/``, ``can.log`` and ``summary.json``;
+on the twin also ``human.parquet`` (the wearer's torque and intent per physics step).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from exoadapt.control.controller import LoadModel
+from exoadapt.control.emulator import MotorEmulator
+from exoadapt.control.plant import ElbowPlant
+from exoadapt.control.runner import SessionPaths, SessionRequest, run_session
+from exoadapt.control.telemetry import read_telemetry
+from exoadapt.errors import InputError
+from exoadapt.io import atomic_path, atomic_write_json
+from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol, StudyUnit, controller_load
+from exoadapt.twin.wearer import (
+    AssistanceModel,
+    HumanControl,
+    IntendedMotion,
+    LimbDynamics,
+    Wearer,
+    configure_plant,
+    intended_motion,
+    limb_setup,
+)
+
+log = logging.getLogger(__name__)
+
+HUMAN_FILE = "human.parquet"
+ASSISTANCE_FILE = "assistance.json"  # the wearer's internal model after each trial (twin)
+DEMO_TABLE = "elbow.parquet"  # the demonstration as an elbow table, both arms' columns
+
+
+@dataclass(frozen=True)
+class SessionOutcome:
+    folder: Path
+    summary: dict
+    human: pd.DataFrame | None  # the twin's wearer, per physics step
+
+
+def exo_link(plant: ElbowPlant) -> tuple[float, float]:
+    """(mass kg, first moment kg m) of the exoskeleton's link about the elbow."""
+    body = plant.model.body("exo_link").id
+    mass = float(plant.model.body_mass[body])
+    return mass, mass * float(-plant.model.body_ipos[body][2])
+
+
+def _channel(unit: StudyUnit, arm: str, label: str, hardware: HardwareSetup) -> str:
+    if hardware.simulated:  # a virtual bus per session: parallel jobs never meet
+        return f"twin-{unit.person.id}-{unit.task.id}-{arm}-{label}"
+    return hardware.channel
+
+
+def _run(
+    unit: StudyUnit,
+    arm: str,
+    label: str,
+    out: Path,
+    protocol: SessionProtocol,
+    hardware: HardwareSetup,
+    *,
+    model: Path | None,
+    dataset: Path | None,
+    wearer: Wearer | None,
+    load: LoadModel | None,
+    unpowered: bool,
+) -> SessionOutcome:
+    device = hardware.device(arm)
+    intent = wearer.intent if wearer is not None else None
+    request = SessionRequest(
+        subject=unit.person.id,
+        task=unit.task.id,
+        out=out,
+        model=model,
+        dataset=dataset or Path("results/dataset"),
+        arm=arm,
+        interface=hardware.interface,
+        channel=_channel(unit, arm, label, hardware),
+        duration_s=intent.duration_s if intent is not None else protocol.trial_duration_s,
+        rate_hz=protocol.rate_hz,
+        kp=protocol.kp,
+        kd=protocol.kd,
+        firmware=hardware.firmware,
+        device_file=hardware.device_file,
+        timing=protocol.timing if hardware.simulated else "real",
+        unpowered=unpowered,
+    )
+
+    def put_wearer_in(emulator: MotorEmulator) -> None:
+        assert wearer is not None and intent is not None
+        configure_plant(emulator.plant, limb_setup(unit.segments, unit.task, unit.person))
+        emulator.plant.reset(intent.q[0])
+        wearer.dynamics = LimbDynamics.of(emulator.plant)
+        emulator.set_human_torque(wearer)
+
+    summary = run_session(
+        request,
+        emulator_setup=put_wearer_in if wearer is not None else None,
+        device=device,
+        load=load,
+    )
+    human = wearer.record() if wearer is not None else None
+    if human is not None:
+        with atomic_path(out / HUMAN_FILE) as temporary:
+            human.to_parquet(temporary, index=False)
+    return SessionOutcome(out, summary, human)
+
+
+def _wearer(
+    unit: StudyUnit,
+    arm: str,
+    label: str,
+    protocol: SessionProtocol,
+    assistance: AssistanceModel,
+    hardware: HardwareSetup,
+) -> Wearer:
+    device = hardware.device(arm)
+    intent = intended_motion(
+        unit.task,
+        unit.person,
+        arm,
+        unit.seed,
+        label,
+        device.limits.position,
+        max_duration_s=protocol.trial_duration_s,
+    )
+    # Dynamics are filled in from the configured plant when the session starts.
+    placeholder = LimbDynamics(1.0, 0.0, 0.0)
+    return Wearer(intent, placeholder, HumanControl(), assistance)
+
+
+def demonstration_table(sessions: dict[str, Path], rate_hz: float) -> pd.DataFrame:
+    """The demonstration as an elbow table at ``rate_hz`` (the dataset's): each recorded
+    arm's measured motor angle resampled on one grid from its first reply to its last
+    common sample; an arm not recorded is NaN."""
+    recorded: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for arm, folder in sessions.items():
+        telemetry = read_telemetry(SessionPaths(folder).telemetry)
+        rows = telemetry[np.isfinite(telemetry["q"].to_numpy())]
+        if len(rows) < 2:
+            raise InputError(folder, "the demonstration recorded no motion", "q")
+        recorded[arm] = (rows["t"].to_numpy(float), rows["q"].to_numpy(float))
+    start = max(t[0] for t, _ in recorded.values())
+    end = min(t[-1] for t, _ in recorded.values())
+    grid = start + np.arange(math.floor((end - start) * rate_hz) + 1) / rate_hz
+    columns: dict[str, np.ndarray] = {"t": grid - start}
+    for side in ("right", "left"):
+        if side in recorded:
+            t, q = recorded[side]
+            resampled = np.interp(grid, t, q)
+            columns[f"elbow_{side}_rad"] = resampled
+            columns[f"elbow_{side}_velocity_rad_s"] = np.gradient(resampled, 1 / rate_hz)
+        else:
+            columns[f"elbow_{side}_rad"] = np.full_like(grid, np.nan)
+            columns[f"elbow_{side}_velocity_rad_s"] = np.full_like(grid, np.nan)
+    columns["fit_error_mm"] = np.zeros_like(grid)  # measured by the motor's encoder
+    return pd.DataFrame(columns)
+
+
+def run_demonstration(
+    unit: StudyUnit,
+    out_dir: Path,
+    protocol: SessionProtocol,
+    hardware: HardwareSetup,
+    rate_hz: float,
+) -> dict[str, SessionOutcome]:
+    """The exoskeleton worn and unpowered: the subject performs the task while the motor
+    records; writes ``out_dir/{arm}/`` per arm and ``out_dir/elbow.parquet``."""
+    outcomes = {}
+    for arm in unit.arms:
+        wearer = (
+            _wearer(unit, arm, "demo", protocol, AssistanceModel(), hardware)
+            if hardware.simulated
+            else None
+        )
+        outcomes[arm] = _run(
+            unit,
+            arm,
+            "demo",
+            out_dir / arm,
+            protocol,
+            hardware,
+            model=None,
+            dataset=None,
+            wearer=wearer,
+            load=None,
+            unpowered=True,
+        )
+        _check_complete(outcomes[arm])
+    table = demonstration_table({arm: o.folder for arm, o in outcomes.items()}, rate_hz)
+    with atomic_path(out_dir / DEMO_TABLE) as temporary:
+        table.to_parquet(temporary, index=False)
+    return outcomes
+
+
+def _check_complete(outcome: SessionOutcome) -> None:
+    if outcome.summary["stop_reason"] != "end_of_session":
+        raise RuntimeError(
+            f"{outcome.folder}: the session stopped early "
+            f"({outcome.summary['stop_reason']}: {outcome.summary['stop_message']})"
+        )
+
+
+def run_trials(
+    unit: StudyUnit,
+    out_dir: Path,
+    protocol: SessionProtocol,
+    hardware: HardwareSetup,
+    models: dict[str, Path],
+    dataset: Path,
+) -> dict[str, list[SessionOutcome]]:
+    """The powered trials, per arm in order (familiarisation, then assisted), each tracking
+    the adapted model's prediction: ``out_dir/{arm}/{label}/``. On the twin the wearer
+    learns the assistance after every trial; a trial that stops early (a safety stop) is
+    kept and summarised as it ended."""
+    plant = ElbowPlant()
+    link_mass, link_moment = exo_link(plant)
+    outcomes: dict[str, list[SessionOutcome]] = {}
+    for arm in unit.arms:
+        device = hardware.device(arm)
+        load = controller_load(
+            unit.gravity[arm], link_moment, link_mass, device, protocol.gravity_support
+        )
+        assistance = AssistanceModel()
+        learned = []
+        outcomes[arm] = []
+        for label, _scored in protocol.trial_labels():
+            wearer = (
+                _wearer(unit, arm, label, protocol, assistance, hardware)
+                if hardware.simulated
+                else None
+            )
+            outcome = _run(
+                unit,
+                arm,
+                label,
+                out_dir / arm / label,
+                protocol,
+                hardware,
+                model=models[arm],
+                dataset=dataset,
+                wearer=wearer,
+                load=load,
+                unpowered=False,
+            )
+            outcomes[arm].append(outcome)
+            if wearer is not None:
+                assistance = learn_assistance(assistance, outcome.folder, wearer.control)
+                learned.append({"after": label, "weights": list(assistance.weights)})
+        if learned:
+            atomic_write_json(out_dir / arm / ASSISTANCE_FILE, {"arm": arm, "learned": learned})
+    return outcomes
+
+
+def learn_assistance(
+    assistance: AssistanceModel, session: Path, control: HumanControl
+) -> AssistanceModel:
+    """The wearer's model after a trial, from the torque the drive applied (its reported
+    torque) at the states the trial visited."""
+    telemetry = read_telemetry(SessionPaths(session).telemetry)
+    run = telemetry[telemetry["status"] == "run"]
+    return assistance.learned(
+        run["q"].to_numpy(float),
+        run["dq"].to_numpy(float),
+        run["torque_measured"].to_numpy(float),
+        control.learning_rate,
+    )
+
+
+def run_unassisted(
+    unit: StudyUnit, out_dir: Path, protocol: SessionProtocol, hardware: HardwareSetup
+) -> dict[str, pd.DataFrame]:
+    """The twin's baseline: the arm without the exoskeleton (no link, no motor, no
+    friction), the wearer performing the task alone; ``out_dir/{arm}/human.parquet``."""
+    records = {}
+    for arm in unit.arms:
+        wearer = _wearer(unit, arm, "unassisted", protocol, AssistanceModel(), hardware)
+        plant = ElbowPlant()
+        configure_plant(
+            plant,
+            dataclasses.replace(limb_setup(unit.segments, unit.task, unit.person), worn=False),
+        )
+        wearer.dynamics = LimbDynamics.of(plant)
+        intent: IntendedMotion = wearer.intent
+        plant.reset(intent.q[0])
+        steps = round(intent.duration_s / plant.timestep_s)
+        for _ in range(steps):
+            plant.step(0.0, wearer(plant.time, plant.q, plant.dq), plant.timestep_s)
+        records[arm] = wearer.record()
+        folder = out_dir / arm
+        folder.mkdir(parents=True, exist_ok=True)
+        with atomic_path(folder / HUMAN_FILE) as temporary:
+            records[arm].to_parquet(temporary, index=False)
+        atomic_write_json(
+            folder / "summary.json",
+            {
+                "subject": unit.person.id,
+                "task": unit.task.id,
+                "arm": arm,
+                "simulated": True,
+                "duration_s": intent.duration_s,
+                "worn": False,
+            },
+        )
+    return records
+
+
+def read_json(path: Path) -> dict:
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise InputError(path, f"not a readable JSON file: {error}") from None

@@ -1,0 +1,1 @@
+"""The digital twin's wearer and the per-subject study run on it."""
