@@ -30,6 +30,7 @@ include: "workflow/rules/retarget.smk"
 include: "workflow/rules/retarget_quicklook.smk"
 include: "workflow/rules/dataset.smk"
 include: "workflow/rules/train.smk"
+include: "workflow/rules/sessions.smk"
 
 
 rule all:
@@ -50,7 +51,8 @@ rule all:
             if config["train"]["in_all"]
             else []
         ),
-        [subject_outputs(subject) for subject in STUDY.subject_ids],
+        [subject_outputs(subject, SESSIONS_IN_ALL) for subject in STUDY.subject_ids],
+        list(STUDY_SESSION_OUTPUTS.values()) if SESSIONS_IN_ALL else [],
 
 
 rule paper_figures:

@@ -98,5 +98,31 @@ evaluation:
   headline_steps: 5
   headline_horizon_ms: 100
 
+# Per-subject sessions (results/subjects/{subject}/{task}/, exoadapt.subjects): for each
+# evaluation subject, task and arm used, an unpowered demonstration, adaptation of the
+# meta-learned model on it, familiarisation trials and the scored assisted trials through
+# the hardware runner, and (on the twin) the unassisted baseline. In `all` with in_all
+# (they need the meta-learned model, so also train.in_all).
+sessions:
+  in_all: true
+  trial_duration_s: 10.0        # each session's length
+  familiarisation_trials: 2     # recorded, not scored: the wearer learns the device
+  assisted_trials: 5            # scored, as the paper's five trials
+  rate_hz: 500                  # control rate
+  kp: 20.0                      # N m/rad about the reference
+  kd: 0.5                       # N m s/rad
+  horizon_steps: 10             # the reference: the forecast 10 samples (100 ms) ahead
+  timing: lockstep              # the twin in simulated time (deterministic)
+  gravity_support: sustained    # g_hat scaled to the motor's continuous torque ("full": as is)
+
+# Where the sessions run: the digital twin (virtual: the AK60-6 emulator and the simulated
+# wearer) or a real rig (socketcan: the same rules against the motors, hardware/BRINGUP.md).
+hardware:
+  interface: virtual
+  channel: can0
+  motor_ids: { right: 1, left: 2 }
+  firmware: null                # null: hardware/ak60_6.yaml's
+  device_file: hardware/ak60_6.yaml
+
 figures:
   dpi: 200

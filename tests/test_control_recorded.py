@@ -31,6 +31,7 @@ from exoadapt.control.recorded import (
     COLUMNS,
     RecordedSession,
     read_recorded_session,
+    time_order,
     tracking_error_rad,
 )
 from exoadapt.control.runner import SessionPaths, SessionRequest, run_session
@@ -294,9 +295,10 @@ def assert_names_the_file(path: Path, device: Device, *words: str) -> InputError
     with pytest.raises(InputError) as caught:
         read_recorded_session(path, device)
     message = str(caught.value)
-    assert str(path) in message
+    assert message.startswith(f"{path}: ")
+    said = message.removeprefix(f"{path}: ")  # the test's folder name says "truncated" too
     for word in words:
-        assert word in message, message
+        assert word in said, message
     return caught.value
 
 
@@ -382,3 +384,8 @@ def test_timestamps_going_backwards_are_refused(tmp_path):
     strict = write_log(tmp_path / "strict.log", [*hand_made(device), (0.0105, reply(device, 1.0))])
     with pytest.raises(InputError, match=r"strict\.log"):
         read_recorded_session(strict, device, reorder_tolerance_s=0.0)
+
+
+def test_a_timestamp_that_is_not_a_number_is_refused():
+    with pytest.raises(InputError, match=r"^x\.blf: frame 1: timestamp nan is not finite"):
+        time_order(Path("x.blf"), [1.0, math.nan, 2.0], 0.01)

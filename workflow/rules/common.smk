@@ -54,9 +54,13 @@ PAPER_FIGURES = [
 ]
 
 
-def subject_outputs(subject):
-    """Everything one evaluation subject's target builds."""
-    return [f"results/subjects/{subject}/profile.json"]
+def subject_outputs(subject, sessions=True):
+    """Everything one evaluation subject's target builds: the profile and, with
+    ``sessions``, each study task's sessions and summary (workflow/rules/sessions.smk)."""
+    outputs = [f"results/subjects/{subject}/profile.json"]
+    if sessions:
+        outputs += [f"results/subjects/{subject}/{task}/summary.json" for task in STUDY.task_ids]
+    return outputs
 
 
 # Motion: the synthetic library's plan and the real recordings to import (config motion).

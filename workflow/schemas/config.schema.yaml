@@ -360,6 +360,39 @@ properties:
           stride: { type: integer, minimum: 1 }
           max_segments: { type: integer, minimum: 1 }
           relative: { type: boolean, description: 'offset segments by their last observed angle' }
+  sessions:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: per-subject sessions (exoadapt.subjects.protocol.SessionProtocol)
+    properties:
+      in_all: { type: boolean, default: true }
+      trial_duration_s: { type: number, exclusiveMinimum: 1, default: 10.0 }
+      familiarisation_trials: { type: integer, minimum: 0, default: 2 }
+      assisted_trials: { type: integer, minimum: 1, default: 5 }
+      rate_hz: { type: number, exclusiveMinimum: 0, maximum: 2000, default: 500 }
+      kp: { type: number, minimum: 0, default: 20.0 }
+      kd: { type: number, minimum: 0, default: 0.5 }
+      horizon_steps: { type: integer, minimum: 1, maximum: 50, default: 10 }
+      timing: { enum: [lockstep, real], default: lockstep }
+      gravity_support: { enum: [sustained, full], default: sustained }
+  hardware:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: where the sessions run (exoadapt.subjects.protocol.HardwareSetup)
+    properties:
+      interface: { enum: [virtual, socketcan], default: virtual }
+      channel: { type: string, pattern: '^[A-Za-z0-9_.-]+$', default: can0 }
+      motor_ids:
+        type: object
+        additionalProperties: false
+        default: { right: 1, left: 2 }
+        properties:
+          right: { type: integer, minimum: 1, maximum: 127 }
+          left: { type: integer, minimum: 1, maximum: 127 }
+      firmware: { enum: [v2, v3, null], default: null }
+      device_file: { type: string, default: hardware/ak60_6.yaml }
   figures:
     type: object
     additionalProperties: false

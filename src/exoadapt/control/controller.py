@@ -177,11 +177,13 @@ class Reference:
         self._lock = threading.Lock()
 
     @classmethod
-    def for_rate(cls, predictor_rate_hz: float) -> Reference:
-        """Extrapolation bounded by one period of a predictor running at this rate."""
+    def for_rate(cls, predictor_rate_hz: float, horizon_s: float | None = None) -> Reference:
+        """Extrapolation bounded by one period of a predictor running at this rate; room for
+        every output still ahead of the clock when each is meant ``horizon_s`` ahead."""
         if not predictor_rate_hz > 0:
             raise ValueError("predictor_rate_hz must be positive")
-        return cls(max_extrapolation_s=1.0 / predictor_rate_hz)
+        ahead = 0 if horizon_s is None else math.ceil(horizon_s * predictor_rate_hz)
+        return cls(max_extrapolation_s=1.0 / predictor_rate_hz, capacity=max(8, ahead + 4))
 
     def push(self, t: float, q: float) -> None:
         """Add the output ``q`` rad meant for time ``t`` s. Times must increase strictly and
@@ -243,7 +245,8 @@ def _interpolate_then_hold(
 class Predictor(Protocol):
     """What produces the reference: called ``rate_hz`` times a second with the recent
     measured history, it returns the elbow angle (rad) expected one period after the newest
-    sample, i.e. at ``times[-1] + 1 / rate_hz`` (the paper's q_{k+1} at 100 Hz).
+    sample, i.e. at ``times[-1] + 1 / rate_hz`` (the paper's q_{k+1} at 100 Hz), or, if
+    it has a ``horizon_s`` attribute, the angle expected ``horizon_s`` after it.
 
     ``times`` (s, increasing), ``q`` (rad) and ``dq`` (rad/s) are equally long 1-D arrays
     covering at least the last ``history_s`` seconds once that much has been recorded (the
@@ -265,8 +268,9 @@ class PredictorFailure(RuntimeError):
 
 
 def prediction_time(now: float, predictor: Predictor) -> float:
-    """The time a prediction made at ``now`` is meant for."""
-    return now + 1.0 / predictor.rate_hz
+    """The time a prediction made at ``now`` is meant for: one period ahead, or the
+    predictor's ``horizon_s`` where it has one (a multi-step forecast)."""
+    return now + getattr(predictor, "horizon_s", 1.0 / predictor.rate_hz)
 
 
 def step_predictor(

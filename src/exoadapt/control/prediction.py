@@ -93,7 +93,13 @@ class NetworkPredictor:
         rate_hz: float,
         demonstration_q: NDArray[np.float64] | None = None,
         steps: int | None = None,
+        horizon_steps: int = 1,
     ) -> None:
+        """``horizon_steps``: how far ahead each prediction reaches, in dataset samples
+        (1: the next sample, the paper's q_{k+1}; more: an autoregressive rollout, as the
+        evaluation's forecasts, so that the reference leads the arm)."""
+        if horizon_steps < 1:
+            raise ValueError(f"horizon_steps must be at least 1, got {horizon_steps}")
         # One thread: a tiny network runs fastest on one, and a pool's spinning workers
         # would take the core the bus and the emulator need.
         torch.set_num_threads(1)
@@ -102,6 +108,9 @@ class NetworkPredictor:
         self.rate_hz = float(rate_hz)
         self.window = model.network_config.window
         self.history_s = (self.window + 1) / self.rate_hz
+        self.horizon_steps = horizon_steps
+        self.horizon_s = horizon_steps / self.rate_hz
+        self._velocity = VelocityRule.of(normalisation, self.rate_hz)
         self._lookback = np.arange(self.window, -1, -1) / self.rate_hz  # the grid, newest last
         self.network = model.network()
         maml = model.maml_config
@@ -149,9 +158,11 @@ class NetworkPredictor:
         model_path: str | Path,
         dataset_dir: str | Path,
         demonstration_q: NDArray[np.float64] | None = None,
+        horizon_steps: int = 1,
     ) -> NetworkPredictor:
         normalisation, rate_hz = read_normalisation(dataset_dir)
-        return cls(read_model_file(model_path), normalisation, rate_hz, demonstration_q)
+        model = read_model_file(model_path)
+        return cls(model, normalisation, rate_hz, demonstration_q, horizon_steps=horizon_steps)
 
     def window_features(self, times: NDArray[np.float64], q: NDArray[np.float64]) -> np.ndarray:
         """The network's (window, 2) input from a measured history (any sampling)."""
@@ -161,5 +172,11 @@ class NetworkPredictor:
     def predict(
         self, times: NDArray[np.float64], q: NDArray[np.float64], dq: NDArray[np.float64]
     ) -> float:
-        angle = self._forward(self.window_features(times, q))
+        window = self.window_features(times, q)
+        angle, last = self._forward(window), float(window[-1, 0])
+        for _ in range(self.horizon_steps - 1):  # as exoadapt.model.rollout.rollout
+            velocity = (angle - last) * self._velocity.gain + self._velocity.offset
+            sample = np.array([[angle, velocity]], dtype=window.dtype)
+            window = np.concatenate([window[1:], sample])
+            last, angle = angle, self._forward(window)
         return float(self.normalisation.angle_rad(angle))

@@ -24,10 +24,8 @@ backwards (files joined together, a clock jump) is an error.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
 
 import can
 import numpy as np
@@ -65,8 +63,6 @@ COLUMNS = (
     "frame",
 )
 NO_COMMAND = MITCommand(math.nan, math.nan, math.nan, math.nan, math.nan)
-
-Decoded = TypeVar("Decoded")
 
 
 @dataclass(frozen=True)
@@ -147,14 +143,14 @@ def read_frames(path: Path) -> tuple[list[can.Message], str | None]:
     try:
         with can.LogReader(path) as reader:
             messages = list(reader)
-            declared_size = getattr(reader, "file_size", None)
+            declared_size = reader.file_size if isinstance(reader, can.BLFReader) else None
     except Exception as error:  # the readers raise anything from struct.error to zlib.error
         raise InputError(
             path, f"unreadable CAN recording ({type(error).__name__}: {error})"
         ) from None
     # A BLF reader stops quietly at a cut; a closed BLF's header says how long it was.
     size = path.stat().st_size
-    if isinstance(declared_size, int) and declared_size > size:
+    if declared_size is not None and declared_size > size:
         raise InputError(
             path, f"truncated: the header says {declared_size} bytes, the file has {size}"
         )
@@ -214,19 +210,21 @@ def decode(
                 counts["exit"] += 1
                 enabled = False
             else:
-                command = _checked(path, index, frame, lambda f: unpack_command(f.data, protocol))
+                try:
+                    command = unpack_command(frame.data, protocol)
+                except MalformedFrame as error:
+                    raise _malformed(path, index, frame, str(error)) from None
                 counts["commands"] += 1
             continue
         if frame.arbitration_id == zero_on:
             raise _malformed(path, index, frame, f"not the zero frame {protocol.zero.hex()}")
-        if _addressed_as_reply(frame, device):
-            reply = _checked(path, index, frame, lambda f: parse_reply(f, device))
-        else:
-            try:
-                reply = parse_reply(frame, device)
-            except MalformedFrame:
-                counts["ignored"] += 1
-                continue
+        try:
+            reply = parse_reply(frame, device)
+        except MalformedFrame as error:
+            if _addressed_as_reply(frame, device):
+                raise _malformed(path, index, frame, str(error)) from None
+            counts["ignored"] += 1
+            continue
         reply_ids.add(frame.arbitration_id)
         rows.append(
             (
@@ -262,15 +260,6 @@ def _addressed_as_reply(frame: Frame, device: Device) -> bool:
     )
 
 
-def _checked(
-    path: Path, index: int, frame: Frame, decode_frame: Callable[[Frame], Decoded]
-) -> Decoded:
-    try:
-        return decode_frame(frame)
-    except MalformedFrame as error:
-        raise _malformed(path, index, frame, str(error)) from None
-
-
 def _malformed(path: Path, index: int, frame: Frame, why: str) -> InputError:
     return InputError(
         path,
@@ -283,8 +272,8 @@ def tracking_error_rad(session: RecordedSession) -> float:
     """The RMS of ``command_position - q`` over the replies while the motor was enabled
     and held to its command (``command_kp > 0``): how far the motor was from the reference
     it was asked to track. Each reply is set against the latest command before it, so the
-    one-cycle lag between a command and its reply is part of the error. Rows with a NaN
-    are left out; NaN when no reply qualifies."""
+    lag between a command and its reply is part of the error. Rows with a NaN are left
+    out; NaN when no reply qualifies."""
     replies = session.replies
     error = (replies["command_position"] - replies["q"]).to_numpy(float)
     kept = replies["enabled"].to_numpy(bool) & (replies["command_kp"].to_numpy(float) > 0)

@@ -103,6 +103,8 @@ class SessionRequest:
     # Worn but unpowered: zero commands, the motion recorded (a demonstration); needs no
     # reference
     unpowered: bool = False
+    # How far ahead the network's reference reaches, in dataset samples (1: the next one)
+    horizon_steps: int = 1
 
     def __post_init__(self) -> None:
         if self.interface not in INTERFACES:
@@ -141,7 +143,9 @@ def request_predictor(request: SessionRequest) -> tuple[Predictor | None, float]
     demo = None
     if request.demo is not None:
         t, demo = elbow_angles(request.demo, request.arm)
-    predictor = NetworkPredictor.from_files(request.model, request.dataset, demo)
+    predictor = NetworkPredictor.from_files(
+        request.model, request.dataset, demo, horizon_steps=request.horizon_steps
+    )
     if demo is not None and abs(np.median(np.diff(t)) * predictor.rate_hz - 1) > 0.01:
         raise InputError(request.demo, f"not sampled at the dataset's {predictor.rate_hz} Hz", "t")
     return predictor, float(demo[-1]) if demo is not None else 1.0
@@ -271,6 +275,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="worn but unpowered: record a demonstration (no reference needed)",
     )
     parser.add_argument("--dataset", type=Path, default=Path("results/dataset"))
+    parser.add_argument(
+        "--horizon-steps",
+        type=int,
+        default=1,
+        help="how far ahead the --model reference reaches, in dataset samples",
+    )
     parser.add_argument("--arm", default="right", choices=ARMS)
     parser.add_argument("--interface", default="virtual", choices=INTERFACES)
     parser.add_argument("--channel", default="exoadapt")
@@ -319,6 +329,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             reply_timeout_s=args.reply_timeout,
             timing=args.timing,
             unpowered=args.unpowered,
+            horizon_steps=args.horizon_steps,
         )
         summary = run_session(request)
     except (InputError, ValueError) as error:

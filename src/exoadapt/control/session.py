@@ -252,7 +252,9 @@ class ControlLoop:
             raise ValueError("an assisted session needs a predictor")
         self.budget = ThermalBudget(device.limits)
         self.predictor = predictor or _Unpowered()
-        self.reference = Reference.for_rate(self.predictor.rate_hz)
+        self.reference = Reference.for_rate(
+            self.predictor.rate_hz, getattr(self.predictor, "horizon_s", None)
+        )
         # Only what the predictor reads: the history becomes an array at every prediction.
         kept_s = max(settings.history_s, self.predictor.history_s)
         keep = max(2, math.ceil(kept_s * settings.rate_hz) + 2)

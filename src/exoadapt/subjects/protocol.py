@@ -38,6 +38,9 @@ class SessionProtocol:
     rate_hz: float = 500.0
     kp: float = 20.0  # N m/rad, the controller's stiffness about the reference
     kd: float = 0.5  # N m s/rad
+    # The reference: the adapted model's forecast this many dataset samples ahead (10 at
+    # 100 Hz: 100 ms, the evaluation's headline horizon), so the device leads the arm.
+    horizon_steps: int = 10
     timing: str = "lockstep"  # the twin in simulated time ("real": wall clock)
     # "sustained": the gravity compensation scaled so that its peak is the motor's
     # continuous torque (what the drive can hold for a whole session); "full": the paper's
@@ -48,6 +51,8 @@ class SessionProtocol:
     def __post_init__(self) -> None:
         if not (self.trial_duration_s > 1 and self.rate_hz > 0):
             raise ValueError("sessions: trial_duration_s must exceed 1 s and rate_hz be > 0")
+        if self.horizon_steps < 1:
+            raise ValueError("sessions.horizon_steps must be at least 1")
         if self.assisted_trials < 1 or self.familiarisation_trials < 0:
             raise ValueError("sessions: at least one assisted trial, familiarisation >= 0")
         if self.timing not in ("lockstep", "real"):
@@ -141,3 +146,18 @@ def controller_load(
     if not (math.isfinite(scale) and scale > 0):
         raise ValueError(f"cannot scale a gravity model of moment {moment} kg m")
     return LoadModel.lumped(mass * scale, moment / mass)
+
+
+def read_unit(
+    profile_path: str | Path,
+    tasks_path: str | Path,
+    cohort_path: str | Path,
+    task_id: str,
+    seed: int,
+) -> StudyUnit:
+    """The unit of a rule: the subject's profile file and a task of the catalogue."""
+    from exoadapt.anthropometry import read_subject_profile
+    from exoadapt.catalogue import read_catalogue
+
+    catalogue = read_catalogue(tasks_path, cohort_path)
+    return StudyUnit.of(read_subject_profile(profile_path), catalogue.tasks[task_id], seed)

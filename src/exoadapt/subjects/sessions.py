@@ -103,6 +103,7 @@ def _run(
         device_file=hardware.device_file,
         timing=protocol.timing if hardware.simulated else "real",
         unpowered=unpowered,
+        horizon_steps=protocol.horizon_steps,
     )
 
     def put_wearer_in(emulator: MotorEmulator) -> None:

@@ -1,0 +1,154 @@
+"""What a subject's sessions on a task came to (``results/subjects/{subject}/{task}/
+summary.json``), and the study's table over subjects and tasks.
+
+Tracking error (the paper's measure): the RMS over a trial of the reference the
+controller tracked (the adapted model's prediction) minus the motor's measured angle,
+over the cycles the loop ran (``status == "run"``) with a reference. The unit's
+``rms_tracking_error_rad`` is the mean over its arms' scored (assisted) trials.
+
+Effort (the twin): the wearer's elbow torque, RMS over the trial; its change against the
+unassisted baseline in percent (negative: the device took work off the wearer).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from exoadapt.control.runner import SessionPaths
+from exoadapt.control.telemetry import read_telemetry
+from exoadapt.subjects.protocol import SessionProtocol, StudyUnit
+from exoadapt.subjects.sessions import HUMAN_FILE, read_json
+from exoadapt.twin.wearer import Effort
+
+
+def tracking_error_rad(telemetry: pd.DataFrame) -> float:
+    run = telemetry[telemetry["status"] == "run"]
+    error = (run["q_reference"] - run["q"]).to_numpy(float)
+    error = error[np.isfinite(error)]
+    return float(np.sqrt(np.mean(error**2))) if error.size else float("nan")
+
+
+def _effort(folder: Path) -> dict | None:
+    path = folder / HUMAN_FILE
+    if not path.is_file():
+        return None
+    effort = Effort.of(pd.read_parquet(path))
+    return {
+        "human_rms_torque_nm": effort.rms_torque_nm,
+        "human_mean_abs_torque_nm": effort.mean_abs_torque_nm,
+        "human_impulse_nm_s": effort.impulse_nm_s,
+        "intent_error_rad": effort.rms_intent_error_rad,
+    }
+
+
+def trial_metrics(folder: Path, label: str, scored: bool) -> dict:
+    session = read_json(SessionPaths(folder).summary)
+    telemetry = read_telemetry(SessionPaths(folder).telemetry)
+    return {
+        "trial": label,
+        "scored": scored,
+        "stop_reason": session["stop_reason"],
+        "duration_s": session["stop_time_s"],
+        "rms_tracking_error_rad": tracking_error_rad(telemetry),
+        **(_effort(folder) or {}),
+    }
+
+
+def _mean(values: Iterable[float]) -> float:
+    array = np.asarray([v for v in values if v is not None], dtype=float)
+    return float(np.mean(array)) if array.size else float("nan")
+
+
+def unit_summary(
+    unit: StudyUnit,
+    trials_dir: Path,
+    unassisted_dir: Path | None,
+    protocol: SessionProtocol,
+    simulated: bool,
+) -> dict:
+    per_arm: dict[str, dict] = {}
+    for arm in unit.arms:
+        trials = [
+            trial_metrics(trials_dir / arm / label, label, scored)
+            for label, scored in protocol.trial_labels()
+        ]
+        scored = [t for t in trials if t["scored"]]
+        arm_summary: dict = {
+            "rms_tracking_error_rad": _mean(t["rms_tracking_error_rad"] for t in scored),
+            "trials": trials,
+        }
+        if simulated:
+            assisted_effort = _mean(t.get("human_rms_torque_nm") for t in scored)
+            arm_summary["human_rms_torque_nm"] = assisted_effort
+            if unassisted_dir is not None:
+                baseline = _effort(unassisted_dir / arm)
+                if baseline is not None:
+                    arm_summary["unassisted"] = baseline
+                    unassisted = baseline["human_rms_torque_nm"]
+                    arm_summary["effort_change_pct"] = 100.0 * (assisted_effort / unassisted - 1)
+        per_arm[arm] = arm_summary
+    scored_errors = [
+        t["rms_tracking_error_rad"]
+        for arm in per_arm.values()
+        for t in arm["trials"]
+        if t["scored"]
+    ]
+    return {
+        "subject": unit.person.id,
+        "task": unit.task.id,
+        "task_index": unit.task.evaluation.index if unit.task.evaluation else None,
+        "arms": list(unit.arms),
+        "simulated": simulated,
+        "rms_tracking_error_rad": _mean(scored_errors),
+        "rms_tracking_error_rad_per_trial": scored_errors,
+        "per_arm": per_arm,
+        "protocol": {
+            "assisted_trials": protocol.assisted_trials,
+            "familiarisation_trials": protocol.familiarisation_trials,
+            "trial_duration_s": protocol.trial_duration_s,
+            "rate_hz": protocol.rate_hz,
+            "kp": protocol.kp,
+            "kd": protocol.kd,
+            "horizon_steps": protocol.horizon_steps,
+            "gravity_support": protocol.gravity_support,
+        },
+    }
+
+
+def study_table(summaries: Iterable[dict]) -> pd.DataFrame:
+    """One row per subject, task and arm."""
+    rows = []
+    for summary in summaries:
+        for arm, values in summary["per_arm"].items():
+            rows.append(
+                {
+                    "subject": summary["subject"],
+                    "task": summary["task"],
+                    "task_index": summary["task_index"],
+                    "arm": arm,
+                    "simulated": summary["simulated"],
+                    "rms_tracking_error_rad": values["rms_tracking_error_rad"],
+                    "human_rms_torque_nm": values.get("human_rms_torque_nm", np.nan),
+                    "unassisted_rms_torque_nm": values.get("unassisted", {}).get(
+                        "human_rms_torque_nm", np.nan
+                    ),
+                    "effort_change_pct": values.get("effort_change_pct", np.nan),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def per_task(table: pd.DataFrame) -> pd.DataFrame:
+    """Mean (and range) of the tracking error and the effort change per task."""
+    grouped = table.groupby(["task_index", "task"], sort=True)
+    return grouped.agg(
+        rms_tracking_error_rad=("rms_tracking_error_rad", "mean"),
+        rms_tracking_error_rad_min=("rms_tracking_error_rad", "min"),
+        rms_tracking_error_rad_max=("rms_tracking_error_rad", "max"),
+        effort_change_pct=("effort_change_pct", "mean"),
+        units=("subject", "nunique"),
+    ).reset_index()

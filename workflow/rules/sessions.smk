@@ -1,0 +1,150 @@
+# Per-subject sessions (exoadapt.subjects): for each evaluation subject and task of the
+# study, the unpowered demonstration, adaptation of the meta-learned model on it, the
+# powered trials through the hardware runner, the unassisted baseline (the twin's), and
+# the summary; results/subjects/summary.csv over all of them. Rules that drive the motor
+# hold the can_bus resource on a real rig, so they never run at once (the twin's virtual
+# buses are private to each job).
+
+from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol
+
+try:
+    SESSION_PROTOCOL = SessionProtocol.from_config(config["sessions"])
+    HARDWARE = HardwareSetup.from_config(config["hardware"], REPO)
+except ValueError as failure:
+    raise WorkflowError(f"{_config_sources()}: {failure}") from None
+
+SESSIONS_IN_ALL = config["sessions"]["in_all"] and config["train"]["in_all"]
+CAN_BUS = 0 if HARDWARE.simulated else 1
+SUBJECT_ROOT = "results/subjects/{subject}/{task}"
+STUDY_SESSION_OUTPUTS = {
+    "table": "results/subjects/summary.csv",
+    "per_task": "results/subjects/per_task.csv",
+    "study": "results/subjects/summary.json",
+}
+SESSION_WILDCARDS = {
+    "subject": "|".join(STUDY.subject_ids),
+    "task": "|".join(STUDY.task_ids),
+}
+SESSION_PARAMS = {
+    "protocol": dict(config["sessions"]),
+    "hardware": dict(config["hardware"]),
+    "seed": config["seed"],
+}
+
+
+rule subject_demo:
+    input:
+        profile="results/subjects/{subject}/profile.json",
+        tasks=TASKS_FILE,
+        cohort=COHORT_FILE,
+    output:
+        directory(f"{SUBJECT_ROOT}/demo"),
+    wildcard_constraints:
+        **SESSION_WILDCARDS,
+    params:
+        **SESSION_PARAMS,
+        rate_hz=config["retarget"]["rate_hz"],
+    resources:
+        can_bus=CAN_BUS,
+    log:
+        "results/logs/subjects/{subject}/{task}/demo.log",
+    threads: 1
+    script:
+        "../scripts/subject_demo.py"
+
+
+rule subject_adapt:
+    input:
+        demo=f"{SUBJECT_ROOT}/demo",
+        model=META_TRAIN_OUTPUTS["model"],
+        manifest=f"{DATASET_ROOT}/manifest.json",
+        profile="results/subjects/{subject}/profile.json",
+        tasks=TASKS_FILE,
+        cohort=COHORT_FILE,
+    output:
+        directory(f"{SUBJECT_ROOT}/adapted"),
+    wildcard_constraints:
+        **SESSION_WILDCARDS,
+    params:
+        **SESSION_PARAMS,
+    log:
+        "results/logs/subjects/{subject}/{task}/adapt.log",
+    threads: 1
+    script:
+        "../scripts/subject_adapt.py"
+
+
+rule subject_trials:
+    input:
+        adapted=f"{SUBJECT_ROOT}/adapted",
+        manifest=f"{DATASET_ROOT}/manifest.json",
+        profile="results/subjects/{subject}/profile.json",
+        tasks=TASKS_FILE,
+        cohort=COHORT_FILE,
+    output:
+        directory(f"{SUBJECT_ROOT}/trials"),
+    wildcard_constraints:
+        **SESSION_WILDCARDS,
+    params:
+        **SESSION_PARAMS,
+    resources:
+        can_bus=CAN_BUS,
+    log:
+        "results/logs/subjects/{subject}/{task}/trials.log",
+    threads: 1
+    script:
+        "../scripts/subject_trials.py"
+
+
+rule subject_unassisted:
+    input:
+        profile="results/subjects/{subject}/profile.json",
+        tasks=TASKS_FILE,
+        cohort=COHORT_FILE,
+    output:
+        directory(f"{SUBJECT_ROOT}/unassisted"),
+    wildcard_constraints:
+        **SESSION_WILDCARDS,
+    params:
+        **SESSION_PARAMS,
+    log:
+        "results/logs/subjects/{subject}/{task}/unassisted.log",
+    threads: 1
+    script:
+        "../scripts/subject_unassisted.py"
+
+
+rule subject_summary:
+    input:
+        trials=f"{SUBJECT_ROOT}/trials",
+        unassisted=[f"{SUBJECT_ROOT}/unassisted"] if HARDWARE.simulated else [],
+        profile="results/subjects/{subject}/profile.json",
+        tasks=TASKS_FILE,
+        cohort=COHORT_FILE,
+    output:
+        f"{SUBJECT_ROOT}/summary.json",
+    wildcard_constraints:
+        **SESSION_WILDCARDS,
+    params:
+        **SESSION_PARAMS,
+    log:
+        "results/logs/subjects/{subject}/{task}/summary.log",
+    threads: 1
+    script:
+        "../scripts/subject_summary.py"
+
+
+rule study_sessions:
+    input:
+        [
+            f"results/subjects/{subject}/{task}/summary.json"
+            for subject in STUDY.subject_ids
+            for task in STUDY.task_ids
+        ],
+    output:
+        **STUDY_SESSION_OUTPUTS,
+    log:
+        "results/logs/subjects/study_sessions.log",
+    threads: 1
+    script:
+        "../scripts/study_sessions.py"

@@ -1,0 +1,23 @@
+"""Rule subject_demo: the unpowered demonstration of one subject's task, every arm used."""
+
+from pathlib import Path
+
+from exoadapt.runtime import run_rule
+from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol, read_unit
+from exoadapt.subjects.sessions import run_demonstration
+
+
+def main(smk, log):
+    unit = read_unit(
+        smk.input.profile, smk.input.tasks, smk.input.cohort, smk.wildcards.task, smk.params.seed
+    )
+    hardware = HardwareSetup.from_config(smk.params.hardware, Path.cwd())
+    protocol = SessionProtocol.from_config(smk.params.protocol)
+    outcomes = run_demonstration(unit, Path(smk.output[0]), protocol, hardware, smk.params.rate_hz)
+    for arm, outcome in outcomes.items():
+        log.info(
+            "%s arm: %d cycles, %s", arm, outcome.summary["cycles"], outcome.summary["stop_reason"]
+        )
+
+
+run_rule(snakemake, main)  # noqa: F821 (injected by Snakemake)

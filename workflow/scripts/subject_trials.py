@@ -1,0 +1,25 @@
+"""Rule subject_trials: the familiarisation and assisted trials, per arm."""
+
+from pathlib import Path
+
+from exoadapt.runtime import run_rule
+from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol, read_unit
+from exoadapt.subjects.sessions import run_trials
+
+
+def main(smk, log):
+    unit = read_unit(
+        smk.input.profile, smk.input.tasks, smk.input.cohort, smk.wildcards.task, smk.params.seed
+    )
+    hardware = HardwareSetup.from_config(smk.params.hardware, Path.cwd())
+    protocol = SessionProtocol.from_config(smk.params.protocol)
+    models = {arm: Path(smk.input.adapted) / f"{arm}.pt" for arm in unit.arms}
+    outcomes = run_trials(
+        unit, Path(smk.output[0]), protocol, hardware, models, Path(smk.input.manifest).parent
+    )
+    for arm, trials in outcomes.items():
+        for outcome in trials:
+            log.info("%s %s: %s", arm, outcome.folder.name, outcome.summary["stop_reason"])
+
+
+run_rule(snakemake, main)  # noqa: F821 (injected by Snakemake)

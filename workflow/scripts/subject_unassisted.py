@@ -1,0 +1,23 @@
+"""Rule subject_unassisted: the twin's baseline, the arm without the exoskeleton."""
+
+from pathlib import Path
+
+from exoadapt.runtime import run_rule
+from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol, read_unit
+from exoadapt.subjects.sessions import run_unassisted
+
+
+def main(smk, log):
+    unit = read_unit(
+        smk.input.profile, smk.input.tasks, smk.input.cohort, smk.wildcards.task, smk.params.seed
+    )
+    hardware = HardwareSetup.from_config(smk.params.hardware, Path.cwd())
+    if not hardware.simulated:
+        raise RuntimeError("the unassisted baseline is simulated; a real one is recorded")
+    protocol = SessionProtocol.from_config(smk.params.protocol)
+    records = run_unassisted(unit, Path(smk.output[0]), protocol, hardware)
+    for arm, record in records.items():
+        log.info("%s arm: %d steps", arm, len(record))
+
+
+run_rule(snakemake, main)  # noqa: F821 (injected by Snakemake)
