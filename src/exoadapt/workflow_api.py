@@ -72,12 +72,16 @@ def dry_run(
     configfiles: Iterable[Path] = (),
     workdir: Path | None = None,
     quiet: bool = True,
+    allowed_rules: Iterable[str] = (),
 ) -> list[PlannedJob]:
-    """Plan ``targets`` without running anything; return the jobs that would run."""
+    """Plan ``targets`` without running anything; return the jobs that would run.
+    ``allowed_rules``: only these may run (``--allowed-rules``; empty: any)."""
     types = _settings()
     with _api(dryrun=True, quiet=quiet) as api:
         workflow_api = _workflow(api, 2, config, configfiles, workdir)
-        dag_api = workflow_api.dag(types.DAGSettings(targets=frozenset(targets)))
+        dag_api = workflow_api.dag(
+            types.DAGSettings(targets=frozenset(targets), allowed_rules=frozenset(allowed_rules))
+        )
         dag_api.execute_workflow(executor="local", pseudo_executor="dryrun")
         dag = workflow_api._workflow.dag  # the planned DAG; no public accessor exists
         return sorted(
@@ -96,12 +100,15 @@ def run(
     configfiles: Iterable[Path] = (),
     workdir: Path | None = None,
     quiet: bool = True,
+    allowed_rules: Iterable[str] = (),
 ) -> None:
-    """Build ``targets``; raises on failure."""
+    """Build ``targets``; raises on failure. ``allowed_rules`` as for ``dry_run``."""
     types = _settings()
     with _api(dryrun=False, quiet=quiet) as api:
         workflow_api = _workflow(api, cores, config, configfiles, workdir)
-        dag_api = workflow_api.dag(types.DAGSettings(targets=frozenset(targets)))
+        dag_api = workflow_api.dag(
+            types.DAGSettings(targets=frozenset(targets), allowed_rules=frozenset(allowed_rules))
+        )
         dag_api.execute_workflow(
             executor="local", execution_settings=types.ExecutionSettings(lock=False)
         )

@@ -16,8 +16,8 @@ def main(smk, log):
         raise RuntimeError("the unassisted baseline is simulated; a real one is recorded")
     protocol = SessionProtocol.from_config(smk.params.protocol)
     records = run_unassisted(unit, Path(smk.output[0]), protocol, hardware)
-    for arm, record in records.items():
-        log.info("%s arm: %d steps", arm, len(record))
+    for arm, trials in records.items():
+        log.info("%s arm: %d trials without the device", arm, len(trials))
 
 
 run_rule(snakemake, main)  # noqa: F821 (injected by Snakemake)

@@ -287,41 +287,40 @@ def learn_assistance(
     )
 
 
+def unassisted_record(
+    unit: StudyUnit, arm: str, label: str, protocol: SessionProtocol, hardware: HardwareSetup
+) -> pd.DataFrame:
+    """The wearer performing trial ``label``'s intended motion with the arm alone: no
+    exoskeleton link, no motor, no drive friction; the wearer's record."""
+    wearer = _wearer(unit, arm, label, protocol, AssistanceModel(), hardware)
+    plant = ElbowPlant()
+    limb = limb_setup(unit.segments, unit.task, unit.person)
+    configure_plant(plant, dataclasses.replace(limb, worn=False))
+    wearer.dynamics = LimbDynamics.of(plant)
+    intent: IntendedMotion = wearer.intent
+    plant.reset(intent.q[0])
+    for _ in range(round(intent.duration_s / plant.timestep_s)):
+        plant.step(0.0, wearer(plant.time, plant.q, plant.dq), plant.timestep_s)
+    return wearer.record()
+
+
 def run_unassisted(
     unit: StudyUnit, out_dir: Path, protocol: SessionProtocol, hardware: HardwareSetup
-) -> dict[str, pd.DataFrame]:
-    """The twin's baseline: the arm without the exoskeleton (no link, no motor, no
-    friction), the wearer performing the task alone; ``out_dir/{arm}/human.parquet``."""
-    records = {}
+) -> dict[str, dict[str, pd.DataFrame]]:
+    """The twin's baseline, paired with the scored trials: each assisted trial's intended
+    motion performed without the exoskeleton; ``out_dir/{arm}/{label}/human.parquet``."""
+    records: dict[str, dict[str, pd.DataFrame]] = {}
     for arm in unit.arms:
-        wearer = _wearer(unit, arm, "unassisted", protocol, AssistanceModel(), hardware)
-        plant = ElbowPlant()
-        configure_plant(
-            plant,
-            dataclasses.replace(limb_setup(unit.segments, unit.task, unit.person), worn=False),
-        )
-        wearer.dynamics = LimbDynamics.of(plant)
-        intent: IntendedMotion = wearer.intent
-        plant.reset(intent.q[0])
-        steps = round(intent.duration_s / plant.timestep_s)
-        for _ in range(steps):
-            plant.step(0.0, wearer(plant.time, plant.q, plant.dq), plant.timestep_s)
-        records[arm] = wearer.record()
-        folder = out_dir / arm
-        folder.mkdir(parents=True, exist_ok=True)
-        with atomic_path(folder / HUMAN_FILE) as temporary:
-            records[arm].to_parquet(temporary, index=False)
-        atomic_write_json(
-            folder / "summary.json",
-            {
-                "subject": unit.person.id,
-                "task": unit.task.id,
-                "arm": arm,
-                "simulated": True,
-                "duration_s": intent.duration_s,
-                "worn": False,
-            },
-        )
+        records[arm] = {}
+        for label, scored in protocol.trial_labels():
+            if not scored:
+                continue
+            record = unassisted_record(unit, arm, label, protocol, hardware)
+            folder = out_dir / arm / label
+            folder.mkdir(parents=True, exist_ok=True)
+            with atomic_path(folder / HUMAN_FILE) as temporary:
+                record.to_parquet(temporary, index=False)
+            records[arm][label] = record
     return records
 
 

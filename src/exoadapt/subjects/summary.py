@@ -6,8 +6,9 @@ controller tracked (the adapted model's prediction) minus the motor's measured a
 over the cycles the loop ran (``status == "run"``) with a reference. The unit's
 ``rms_tracking_error_rad`` is the mean over its arms' scored (assisted) trials.
 
-Effort (the twin): the wearer's elbow torque, RMS over the trial; its change against the
-unassisted baseline in percent (negative: the device took work off the wearer).
+Effort (the twin): the wearer's elbow torque, RMS over the trial; its change in percent
+against the same intended motion performed without the device (the unassisted baseline,
+paired trial by trial; negative: the device took work off the wearer), averaged.
 """
 
 from __future__ import annotations
@@ -82,14 +83,22 @@ def unit_summary(
             "trials": trials,
         }
         if simulated:
-            assisted_effort = _mean(t.get("human_rms_torque_nm") for t in scored)
-            arm_summary["human_rms_torque_nm"] = assisted_effort
+            arm_summary["human_rms_torque_nm"] = _mean(t.get("human_rms_torque_nm") for t in scored)
             if unassisted_dir is not None:
-                baseline = _effort(unassisted_dir / arm)
-                if baseline is not None:
-                    arm_summary["unassisted"] = baseline
-                    unassisted = baseline["human_rms_torque_nm"]
-                    arm_summary["effort_change_pct"] = 100.0 * (assisted_effort / unassisted - 1)
+                # Paired: each scored trial against the same intended motion without the device.
+                changes, baselines = [], []
+                for trial in scored:
+                    baseline = _effort(unassisted_dir / arm / trial["trial"])
+                    if baseline is None or trial.get("human_rms_torque_nm") is None:
+                        continue
+                    trial["unassisted_rms_torque_nm"] = baseline["human_rms_torque_nm"]
+                    trial["effort_change_pct"] = 100.0 * (
+                        trial["human_rms_torque_nm"] / baseline["human_rms_torque_nm"] - 1
+                    )
+                    changes.append(trial["effort_change_pct"])
+                    baselines.append(baseline["human_rms_torque_nm"])
+                arm_summary["unassisted_rms_torque_nm"] = _mean(baselines)
+                arm_summary["effort_change_pct"] = _mean(changes)
         per_arm[arm] = arm_summary
     scored_errors = [
         t["rms_tracking_error_rad"]
@@ -133,9 +142,7 @@ def study_table(summaries: Iterable[dict]) -> pd.DataFrame:
                     "simulated": summary["simulated"],
                     "rms_tracking_error_rad": values["rms_tracking_error_rad"],
                     "human_rms_torque_nm": values.get("human_rms_torque_nm", np.nan),
-                    "unassisted_rms_torque_nm": values.get("unassisted", {}).get(
-                        "human_rms_torque_nm", np.nan
-                    ),
+                    "unassisted_rms_torque_nm": values.get("unassisted_rms_torque_nm", np.nan),
                     "effort_change_pct": values.get("effort_change_pct", np.nan),
                 }
             )
