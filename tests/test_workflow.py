@@ -38,6 +38,16 @@ SMALL_STUDY = {
 }
 
 
+SUBJECT_RULES = (
+    "subject_profile",
+    "subject_demo",
+    "subject_adapt",
+    "subject_trials",
+    "subject_unassisted",
+    "subject_summary",
+)
+
+
 def rules_of(jobs):
     return sorted(job.rule for job in jobs)
 
@@ -58,18 +68,24 @@ def test_dry_run_all(tmp_path):
         "video_landmarks",
         "video_to_smpl",
         "video_contact_sheet",
+        "study_sessions",
     ]
-    assert rules_of(jobs) == sorted(
-        singles
-        + ["subject_profile"] * 5
-        + ["synthetic_performer"] * 21
-        + ["import_motion"] * 8
-        + ["human_model"] * 21  # one MJCF per person of the cohort
-        + ["retarget_clip"] * (8 + 1)  # the real recordings and the video
-        + ["retarget_performer"] * 21  # the synthetic library, one job per performer
-        + ["retarget_accuracy"]
-        + ["retarget_quicklook"] * 3
-        + ["dataset"]
+    assert (
+        rules_of(jobs)
+        == sorted(
+            singles
+            + ["subject_profile"] * 5
+            # 5 subjects x 5 tasks: demonstration, adaptation, trials, baseline, summary
+            + [rule for rule in SUBJECT_RULES[1:] for _ in range(25)]
+            + ["synthetic_performer"] * 21
+            + ["import_motion"] * 8
+            + ["human_model"] * 21  # one MJCF per person of the cohort
+            + ["retarget_clip"] * (8 + 1)  # the real recordings and the video
+            + ["retarget_performer"] * 21  # the synthetic library, one job per performer
+            + ["retarget_accuracy"]
+            + ["retarget_quicklook"] * 3
+            + ["dataset"]
+        )
     )
     outputs = {output for job in jobs for output in job.outputs}
     assert "results/subjects/S05/profile.json" in outputs
@@ -108,8 +124,49 @@ def test_meta_training_starts_from_the_pretrained_model_when_configured(tmp_path
 
 def test_dry_run_subject_target(tmp_path):
     jobs = dry_run(["subject_S03"], workdir=tmp_path)
-    assert rules_of(jobs) == ["subject_S03", "subject_profile"]
-    assert jobs[1].outputs == ("results/subjects/S03/profile.json",)
+    per_task = {rule: 5 for rule in SUBJECT_RULES[1:]}
+    counts = {rule: rules_of(jobs).count(rule) for rule in SUBJECT_RULES}
+    assert counts == {"subject_profile": 1, **per_task}
+    assert {"meta_train", "dataset"} <= set(rules_of(jobs))  # the shared upstream
+    summaries = sorted(o for job in jobs if job.rule == "subject_summary" for o in job.outputs)
+    assert summaries[0] == "results/subjects/S03/carry_water_pack_6kg/summary.json"
+    adapt = next(job for job in jobs if job.rule == "subject_adapt")
+    assert "results/train/meta_training/model.pt" in adapt.inputs
+
+
+def test_a_subject_target_runs_on_its_own_once_the_shared_outputs_exist(tmp_path, catalogue):
+    """From a results/ holding only the meta-learned model and the dataset manifest: the
+    subject's rules alone build its sessions and summaries."""
+    from exoadapt.meta.checkpoint import ModelFile, write_model_file
+    from exoadapt.meta.maml import MAML, MAMLConfig
+    from exoadapt.model.network import NetworkConfig
+
+    tiny = NetworkConfig(latent_dim=4, conv_channels=2, mlp_hidden=(8,), encoder_hidden=(8,))
+    model = tmp_path / "results/train/meta_training/model.pt"
+    model.parent.mkdir(parents=True)
+    write_model_file(model, ModelFile.of(MAML(tiny, MAMLConfig(deploy_steps=2), seed=1)))
+    manifest = tmp_path / "results/dataset/manifest.json"
+    manifest.parent.mkdir(parents=True)
+    manifest.write_text(
+        json.dumps(
+            {
+                "rate_hz": 100.0,
+                "normalisation": {"q": {"mean": 1.0, "std": 0.5}, "dq": {"mean": 0.0, "std": 0.7}},
+            }
+        )
+    )
+    config = {
+        "study": {"subjects": ["S04"], "tasks": ["ok_gesture"]},
+        "sessions": {"trial_duration_s": 3.0, "familiarisation_trials": 1, "assisted_trials": 2},
+    }
+    planned = dry_run(["subject_S04"], config=config, workdir=tmp_path, allowed_rules=SUBJECT_RULES)
+    assert set(rules_of(planned)) == {*SUBJECT_RULES, "subject_S04"}
+    run(["subject_S04"], config=config, workdir=tmp_path, allowed_rules=SUBJECT_RULES)
+    summary = json.loads((tmp_path / "results/subjects/S04/ok_gesture/summary.json").read_text())
+    assert summary["subject"] == "S04" and summary["arms"] == ["right"]
+    assert len(summary["rms_tracking_error_rad_per_trial"]) == 2
+    assert summary["simulated"] is True
+    assert not (tmp_path / "results/subjects/S01").exists()
 
 
 def test_dry_run_paper_figures(tmp_path):

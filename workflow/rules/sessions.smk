@@ -25,9 +25,11 @@ SESSION_WILDCARDS = {
     "subject": "|".join(STUDY.subject_ids),
     "task": "|".join(STUDY.task_ids),
 }
+DEVICE_FILE = str(HARDWARE.device_file)
 SESSION_PARAMS = {
     "protocol": dict(config["sessions"]),
-    "hardware": dict(config["hardware"]),
+    # The device file as planned (relative paths are the repository's, not the workdir's).
+    "hardware": {**config["hardware"], "device_file": DEVICE_FILE},
     "seed": config["seed"],
 }
 
@@ -37,6 +39,7 @@ rule subject_demo:
         profile="results/subjects/{subject}/profile.json",
         tasks=TASKS_FILE,
         cohort=COHORT_FILE,
+        device=DEVICE_FILE,
     output:
         directory(f"{SUBJECT_ROOT}/demo"),
     wildcard_constraints:
@@ -81,6 +84,7 @@ rule subject_trials:
         profile="results/subjects/{subject}/profile.json",
         tasks=TASKS_FILE,
         cohort=COHORT_FILE,
+        device=DEVICE_FILE,
     output:
         directory(f"{SUBJECT_ROOT}/trials"),
     wildcard_constraints:

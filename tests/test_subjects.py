@@ -1,0 +1,176 @@
+"""A subject's experiment on the twin: the demonstration, adaptation on it, the trials
+through the runner, the paired baseline and the summary, with a tiny model."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from exoadapt.anthropometry import subject_profile
+from exoadapt.control.prediction import NetworkPredictor
+from exoadapt.control.telemetry import read_telemetry
+from exoadapt.dataset.windows import Normalisation
+from exoadapt.errors import InputError
+from exoadapt.meta.checkpoint import ModelFile, read_model_file, write_model_file
+from exoadapt.meta.maml import MAML, MAMLConfig
+from exoadapt.model.network import NetworkConfig
+from exoadapt.model.rollout import VelocityRule, rollout
+from exoadapt.retarget.contract import read_elbow_table
+from exoadapt.subjects.adaptation import adapt_to_demonstration, read_policy_features
+from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol, StudyUnit
+from exoadapt.subjects.sessions import (
+    DEMO_TABLE,
+    run_demonstration,
+    run_trials,
+    run_unassisted,
+)
+from exoadapt.subjects.summary import per_task, study_table, unit_summary
+
+RATE_HZ = 100.0
+NORMALISATION = Normalisation(q_mean=1.0, q_std=0.5, dq_mean=0.0, dq_std=0.7)
+TINY = NetworkConfig(latent_dim=4, conv_channels=2, mlp_hidden=(8,), encoder_hidden=(8,))
+PROTOCOL = SessionProtocol(
+    trial_duration_s=3.0, familiarisation_trials=1, assisted_trials=2, horizon_steps=5
+)
+
+
+@pytest.fixture
+def upstream(tmp_path):
+    """A tiny meta-learned model and a dataset manifest, as the shared stages leave them."""
+    model = tmp_path / "model.pt"
+    write_model_file(model, ModelFile.of(MAML(TINY, MAMLConfig(deploy_steps=2), seed=3)))
+    dataset = tmp_path / "dataset"
+    dataset.mkdir()
+    manifest = {
+        "rate_hz": RATE_HZ,
+        "normalisation": {"q": {"mean": 1.0, "std": 0.5}, "dq": {"mean": 0.0, "std": 0.7}},
+    }
+    (dataset / "manifest.json").write_text(json.dumps(manifest))
+    return model, dataset
+
+
+def unit_of(catalogue, subject, task, seed=5):
+    person, chosen = catalogue.cohort[subject], catalogue.tasks[task]
+    return StudyUnit.of(subject_profile(person, (chosen,)), chosen, seed)
+
+
+def run_unit(unit, root, upstream):
+    model, dataset = upstream
+    hardware = HardwareSetup()
+    run_demonstration(unit, root / "demo", PROTOCOL, hardware, RATE_HZ)
+    models = {}
+    for arm in unit.arms:
+        models[arm] = root / "adapted" / f"{arm}.pt"
+        models[arm].parent.mkdir(parents=True, exist_ok=True)
+        adapt_to_demonstration(
+            model, dataset, root / "demo" / DEMO_TABLE, arm, models[arm], root / f"{arm}.npz"
+        )
+    run_trials(unit, root / "trials", PROTOCOL, hardware, models, dataset)
+    run_unassisted(unit, root / "unassisted", PROTOCOL, hardware)
+    return unit_summary(unit, root / "trials", root / "unassisted", PROTOCOL, simulated=True)
+
+
+def test_a_bilateral_task_runs_every_session_and_reruns_identically(catalogue, tmp_path, upstream):
+    unit = unit_of(catalogue, "S02", "carry_water_pack_6kg")
+    summary = run_unit(unit, tmp_path / "first", upstream)
+    again = run_unit(unit, tmp_path / "second", upstream)
+    assert summary == again  # one seed, lockstep timing: the same numbers
+    assert summary["arms"] == ["right", "left"]
+    assert len(summary["rms_tracking_error_rad_per_trial"]) == 2 * PROTOCOL.assisted_trials
+    assert summary["rms_tracking_error_rad"] == pytest.approx(
+        np.mean(summary["rms_tracking_error_rad_per_trial"])
+    )
+    for arm in ("right", "left"):
+        trials = summary["per_arm"][arm]["trials"]
+        assert [t["trial"] for t in trials] == ["familiarisation_1", "assisted_1", "assisted_2"]
+        assert all(t["stop_reason"] == "end_of_session" for t in trials)
+        assert all(0 < t["rms_tracking_error_rad"] < 0.2 for t in trials)
+        assert np.isfinite(summary["per_arm"][arm]["effort_change_pct"])
+        # Each session kept its telemetry, its CAN log and the wearer's torque.
+        folder = tmp_path / "first" / "trials" / arm / "assisted_2"
+        assert (folder / "can.log").stat().st_size > 0 and (folder / "human.parquet").is_file()
+        telemetry = read_telemetry(folder / "telemetry")
+        assert telemetry["command_kp"].max() == pytest.approx(PROTOCOL.kp, abs=0.05)
+    # The demonstration was unpowered and recorded both arms at the dataset's rate.
+    demo = read_elbow_table(tmp_path / "first" / "demo" / DEMO_TABLE)
+    assert np.allclose(np.diff(demo["t"]), 1 / RATE_HZ)
+    assert np.isfinite(demo[["elbow_right_rad", "elbow_left_rad"]].to_numpy()).all()
+    commands = read_telemetry(tmp_path / "first" / "demo" / "right" / "telemetry")
+    assert (commands["command_kp"] == 0).all() and (commands["command_torque"] == 0).all()
+
+
+def test_the_adapted_model_predicts_as_the_predictor_adapted_at_start_up(
+    catalogue, tmp_path, upstream
+):
+    model, dataset = upstream
+    unit = unit_of(catalogue, "S01", "ok_gesture")
+    run_demonstration(unit, tmp_path / "demo", PROTOCOL, HardwareSetup(), RATE_HZ)
+    demo = read_elbow_table(tmp_path / "demo" / DEMO_TABLE)
+    assert demo["elbow_left_rad"].isna().all()  # a one-arm task: the left arm not recorded
+    adapted, features = tmp_path / "right.pt", tmp_path / "right.npz"
+    adapt_to_demonstration(
+        model, dataset, tmp_path / "demo" / DEMO_TABLE, "right", adapted, features
+    )
+    q = demo["elbow_right_rad"].to_numpy()
+    fresh = NetworkPredictor(read_model_file(model), NORMALISATION, RATE_HZ, demonstration_q=q)
+    loaded = NetworkPredictor(read_model_file(adapted), NORMALISATION, RATE_HZ)
+    times = np.arange(40) / RATE_HZ
+    assert loaded.predict(times, q[:40], q[:40]) == pytest.approx(
+        fresh.predict(times, q[:40], q[:40]), abs=1e-6
+    )
+    values = read_policy_features(features)
+    meta = read_model_file(model).network()
+    count = sum(p.numel() for p in meta.parameters())
+    assert values["parameter_change"].shape == (count,)
+    assert np.linalg.norm(values["parameter_change"]) > 0
+    np.testing.assert_allclose(values["encoder_mean"], fresh.z.numpy(), rtol=1e-6)
+    (tmp_path / "bad.npz").write_bytes(b"not an archive")
+    with pytest.raises(InputError, match=r"bad\.npz"):
+        read_policy_features(tmp_path / "bad.npz")
+
+
+def test_a_forecast_several_steps_ahead_is_the_networks_own_rollout(upstream):
+    model_path, _ = upstream
+    model = read_model_file(model_path)
+    predictor = NetworkPredictor(model, NORMALISATION, RATE_HZ, horizon_steps=7)
+    assert predictor.horizon_s == pytest.approx(0.07)
+    times = np.arange(30) / RATE_HZ
+    q = 1.0 + 0.4 * np.sin(2 * np.pi * 0.7 * times)
+    window = torch.from_numpy(predictor.window_features(times, q)).unsqueeze(0)
+    network = model.network()
+    with torch.no_grad():
+        angles = rollout(
+            lambda x: network.predictor(x, predictor.z.expand(len(x), -1)),
+            window,
+            7,
+            VelocityRule.of(NORMALISATION, RATE_HZ),
+        )
+    expected = float(NORMALISATION.angle_rad(float(angles[0, -1])))
+    assert predictor.predict(times, q, q) == pytest.approx(expected, abs=1e-5)
+    with pytest.raises(ValueError, match="horizon_steps"):
+        NetworkPredictor(model, NORMALISATION, RATE_HZ, horizon_steps=0)
+
+
+def test_the_study_table_has_a_row_per_arm_and_a_mean_per_task():
+    summaries = [
+        {
+            "subject": subject,
+            "task": "carry",
+            "task_index": 2,
+            "simulated": True,
+            "per_arm": {
+                arm: {"rms_tracking_error_rad": error, "effort_change_pct": -10.0}
+                for arm in ("right", "left")
+            },
+        }
+        for subject, error in (("S01", 0.01), ("S02", 0.03))
+    ]
+    table = study_table(summaries)
+    assert len(table) == 4
+    tasks = per_task(table)
+    assert tasks.loc[0, "rms_tracking_error_rad"] == pytest.approx(0.02)
+    assert tasks.loc[0, "rms_tracking_error_rad_max"] == pytest.approx(0.03)
+    assert tasks.loc[0, "units"] == 2
