@@ -117,12 +117,15 @@ sessions:
 
 # Where the sessions run: the digital twin (virtual: the AK60-6 emulator and the simulated
 # wearer) or a real rig (socketcan: the same rules against the motors, hardware/BRINGUP.md).
+# Real sessions recorded elsewhere, placed as recorded/{subject}/{task}/{arm}/{session}.log
+# (or .blf, .asc), are decoded instead of run (README, "Real sessions").
 hardware:
   interface: virtual
   channel: can0
   motor_ids: { right: 1, left: 2 }
   firmware: null                # null: hardware/ak60_6.yaml's
   device_file: hardware/ak60_6.yaml
+  recorded: sessions            # the folder of real recordings (absent: none)
 
 figures:
   dpi: 200

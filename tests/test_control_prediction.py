@@ -127,5 +127,5 @@ def test_a_session_driven_by_the_network(tmp_path):
     )
     summary = run_session(request, device=read_device())
     assert summary["stop_reason"] == "end_of_session", summary["stop_message"]
-    with pytest.raises(ValueError, match="one reference"):
+    with pytest.raises(ValueError, match="needs a reference"):
         SessionRequest(subject="S01", task="x", out=tmp_path / "y")

@@ -132,6 +132,9 @@ def test_q_and_commands_match_the_sessions_own_telemetry(emulated):
         ),
         left_on="timestamp",
         right_on="wall_time",
+        # In lockstep a reply stamped at a row's own instant was received before that
+        # row's command went out: it answers the row before.
+        allow_exact_matches=False,
     )
     sent = sent[sent["status"] == "run"]
     assert len(sent) > 190

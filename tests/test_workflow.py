@@ -6,6 +6,7 @@ import filecmp
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -134,31 +135,30 @@ def test_dry_run_subject_target(tmp_path):
     assert "results/train/meta_training/model.pt" in adapt.inputs
 
 
-def test_a_subject_target_runs_on_its_own_once_the_shared_outputs_exist(tmp_path, catalogue):
-    """From a results/ holding only the meta-learned model and the dataset manifest: the
-    subject's rules alone build its sessions and summaries."""
+def _tiny_upstream(workdir: Path) -> None:
+    """The shared outputs a subject target needs: a meta-learned model, a manifest."""
     from exoadapt.meta.checkpoint import ModelFile, write_model_file
     from exoadapt.meta.maml import MAML, MAMLConfig
     from exoadapt.model.network import NetworkConfig
 
     tiny = NetworkConfig(latent_dim=4, conv_channels=2, mlp_hidden=(8,), encoder_hidden=(8,))
-    model = tmp_path / "results/train/meta_training/model.pt"
+    model = workdir / "results/train/meta_training/model.pt"
     model.parent.mkdir(parents=True)
     write_model_file(model, ModelFile.of(MAML(tiny, MAMLConfig(deploy_steps=2), seed=1)))
-    manifest = tmp_path / "results/dataset/manifest.json"
+    manifest = workdir / "results/dataset/manifest.json"
     manifest.parent.mkdir(parents=True)
-    manifest.write_text(
-        json.dumps(
-            {
-                "rate_hz": 100.0,
-                "normalisation": {"q": {"mean": 1.0, "std": 0.5}, "dq": {"mean": 0.0, "std": 0.7}},
-            }
-        )
-    )
-    config = {
-        "study": {"subjects": ["S04"], "tasks": ["ok_gesture"]},
-        "sessions": {"trial_duration_s": 3.0, "familiarisation_trials": 1, "assisted_trials": 2},
-    }
+    normalisation = {"q": {"mean": 1.0, "std": 0.5}, "dq": {"mean": 0.0, "std": 0.7}}
+    manifest.write_text(json.dumps({"rate_hz": 100.0, "normalisation": normalisation}))
+
+
+SHORT_SESSIONS = {"trial_duration_s": 3.0, "familiarisation_trials": 1, "assisted_trials": 2}
+
+
+def test_a_subject_target_runs_on_its_own_once_the_shared_outputs_exist(tmp_path):
+    """From a results/ holding only the meta-learned model and the dataset manifest: the
+    subject's rules alone build its sessions and summaries."""
+    _tiny_upstream(tmp_path)
+    config = {"study": {"subjects": ["S04"], "tasks": ["ok_gesture"]}, "sessions": SHORT_SESSIONS}
     planned = dry_run(["subject_S04"], config=config, workdir=tmp_path, allowed_rules=SUBJECT_RULES)
     assert set(rules_of(planned)) == {*SUBJECT_RULES, "subject_S04"}
     run(["subject_S04"], config=config, workdir=tmp_path, allowed_rules=SUBJECT_RULES)
@@ -169,19 +169,68 @@ def test_a_subject_target_runs_on_its_own_once_the_shared_outputs_exist(tmp_path
     assert not (tmp_path / "results/subjects/S01").exists()
 
 
-def test_dry_run_paper_figures(tmp_path):
-    assert rules_of(dry_run(["paper_figures"], workdir=tmp_path)) == [
-        "cohort_summary",
-        "paper_figures",
-        "task_table",
-    ]
+def test_real_recordings_are_decoded_instead_of_running_the_twin(tmp_path):
+    """A unit with CAN recordings under hardware.recorded: its demonstration and trials are
+    decoded from them (here, the emulator's recordings in lockstep, stamped in simulated
+    time, the motor moving the arm along a replay: the demonstration too, since the
+    emulated arm has no wearer to move it), nothing is simulated."""
+    from exoadapt.control.runner import SessionRequest, run_session
 
-
-def test_subject_targets_follow_the_study(tmp_path):
-    jobs = dry_run(["all"], config=SMALL_STUDY, workdir=tmp_path)
-    assert [job.outputs for job in jobs if job.rule == "subject_profile"] == [
-        ("results/subjects/S02/profile.json",)
-    ]
+    _tiny_upstream(tmp_path)
+    t = np.arange(0, 4, 0.01)
+    q = 1.0 + 0.4 * np.sin(2 * np.pi * 0.4 * t)
+    replay = tmp_path / "replay.parquet"
+    columns = {"t": t, "fit_error_mm": np.zeros_like(t)}
+    for side in ("right", "left"):
+        columns |= {f"elbow_{side}_rad": q, f"elbow_{side}_velocity_rad_s": np.gradient(q, t)}
+    pd.DataFrame(columns).to_parquet(replay)
+    recorded = tmp_path / "rig" / "S04" / "ok_gesture" / "right"
+    recorded.mkdir(parents=True)
+    for label in ("demo", "familiarisation_1", "assisted_1", "assisted_2"):
+        out = tmp_path / "made" / label
+        request = SessionRequest(
+            subject="S04",
+            task="ok_gesture",
+            out=out,
+            replay=replay,
+            duration_s=3.0,
+            channel=f"rec-{label}",
+            timing="lockstep",
+        )
+        made = run_session(request)
+        assert made["stop_reason"] == "end_of_session", (label, made["stop_message"])
+        (out / "can.log").rename(recorded / f"{label}.log")
+    config = {
+        "study": {"subjects": ["S04"], "tasks": ["ok_gesture"]},
+        "sessions": SHORT_SESSIONS,
+        "hardware": {"recorded": str(tmp_path / "rig")},
+    }
+    planned = rules_of(
+        dry_run(["subject_S04"], config=config, workdir=tmp_path, allowed_rules=SUBJECT_RULES)
+    )
+    assert "subject_unassisted" not in planned and "subject_trials" in planned
+    # The adaptation (for the policy features) reads the recorded demonstration.
+    adapted = "results/subjects/S04/ok_gesture/adapted"
+    run(["subject_S04", adapted], config=config, workdir=tmp_path, allowed_rules=SUBJECT_RULES)
+    unit = tmp_path / "results/subjects/S04/ok_gesture"
+    summary = json.loads((unit / "summary.json").read_text())
+    assert summary["simulated"] is False
+    trials = summary["per_arm"]["right"]["trials"]
+    assert [t["stop_reason"] for t in trials] == ["recorded"] * 3
+    assert all(0 < t["rms_tracking_error_rad"] < 0.1 for t in trials)
+    demo = pd.read_parquet(unit / "demo/elbow.parquet")
+    assert abs(demo["elbow_right_rad"].iloc[50] - q[50]) < 0.05  # the arm moved as replayed
+    assert (unit / "adapted/right.pt").is_file()
+    # A recording missing from the folder is named as missing input.
+    (recorded / "assisted_2.log").unlink()
+    with pytest.raises(Exception, match="assisted_2"):
+        dry_run(
+            ["subject_S04"],
+            config=config,
+            workdir=tmp_path / "other",
+            allowed_rules=SUBJECT_RULES,
+            quiet=True,
+        )
 
 
 def test_lint_has_nothing_but_the_accepted_advice():

@@ -3,9 +3,11 @@
 # powered trials through the hardware runner, the unassisted baseline (the twin's), and
 # the summary; results/subjects/summary.csv over all of them. Rules that drive the motor
 # hold the can_bus resource on a real rig, so they never run at once (the twin's virtual
-# buses are private to each job).
+# buses are private to each job). A unit with real recordings under hardware.recorded
+# (exoadapt.subjects.recorded) has them decoded instead of being run.
 
 from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol
+from exoadapt.subjects.recorded import recorded_folder, unit_recordings
 
 try:
     SESSION_PROTOCOL = SessionProtocol.from_config(config["sessions"])
@@ -26,6 +28,21 @@ SESSION_WILDCARDS = {
     "task": "|".join(STUDY.task_ids),
 }
 DEVICE_FILE = str(HARDWARE.device_file)
+RECORDED_ROOT = REPO / config["hardware"]["recorded"]
+RECORDED = {
+    (subject, task): folder
+    for subject in STUDY.subject_ids
+    for task in STUDY.task_ids
+    if (folder := recorded_folder(RECORDED_ROOT, subject, task)) is not None
+}
+
+
+# The unit's folder of real recordings, or None (the twin or the rig runs it), and the
+# recording files a rule needs for some of its sessions.
+RECORDED_UNIT = lambda w: RECORDED.get((w.subject, w.task))
+RECORDINGS = lambda w, labels: unit_recordings(RECORDED_UNIT(w), CATALOGUE.tasks[w.task].sides, labels)
+TRIAL_LABELS = [label for label, _ in SESSION_PROTOCOL.trial_labels()]
+
 SESSION_PARAMS = {
     "protocol": dict(config["sessions"]),
     # The device file as planned (relative paths are the repository's, not the workdir's).
@@ -40,6 +57,7 @@ rule subject_demo:
         tasks=TASKS_FILE,
         cohort=COHORT_FILE,
         device=DEVICE_FILE,
+        recordings=lambda w: RECORDINGS(w, ["demo"]),
     output:
         directory(f"{SUBJECT_ROOT}/demo"),
     wildcard_constraints:
@@ -47,6 +65,7 @@ rule subject_demo:
     params:
         **SESSION_PARAMS,
         rate_hz=config["retarget"]["rate_hz"],
+        recorded=lambda w: str(RECORDED_UNIT(w) or ""),
     resources:
         can_bus=CAN_BUS,
     log:
@@ -79,7 +98,8 @@ rule subject_adapt:
 
 rule subject_trials:
     input:
-        adapted=f"{SUBJECT_ROOT}/adapted",
+        adapted=lambda w: [] if RECORDED_UNIT(w) else [f"results/subjects/{w.subject}/{w.task}/adapted"],
+        recordings=lambda w: RECORDINGS(w, TRIAL_LABELS),
         manifest=f"{DATASET_ROOT}/manifest.json",
         profile="results/subjects/{subject}/profile.json",
         tasks=TASKS_FILE,
@@ -91,6 +111,7 @@ rule subject_trials:
         **SESSION_WILDCARDS,
     params:
         **SESSION_PARAMS,
+        recorded=lambda w: str(RECORDED_UNIT(w) or ""),
     resources:
         can_bus=CAN_BUS,
     log:
@@ -121,7 +142,11 @@ rule subject_unassisted:
 rule subject_summary:
     input:
         trials=f"{SUBJECT_ROOT}/trials",
-        unassisted=[f"{SUBJECT_ROOT}/unassisted"] if HARDWARE.simulated else [],
+        unassisted=lambda w: (
+            [f"results/subjects/{w.subject}/{w.task}/unassisted"]
+            if HARDWARE.simulated and not RECORDED_UNIT(w)
+            else []
+        ),
         profile="results/subjects/{subject}/profile.json",
         tasks=TASKS_FILE,
         cohort=COHORT_FILE,
@@ -131,6 +156,7 @@ rule subject_summary:
         **SESSION_WILDCARDS,
     params:
         **SESSION_PARAMS,
+        recorded=lambda w: str(RECORDED_UNIT(w) or ""),
     log:
         "results/logs/subjects/{subject}/{task}/summary.log",
     threads: 1

@@ -393,6 +393,10 @@ properties:
           left: { type: integer, minimum: 1, maximum: 127 }
       firmware: { enum: [v2, v3, null], default: null }
       device_file: { type: string, default: hardware/ak60_6.yaml }
+      recorded:
+        type: string
+        default: sessions
+        description: folder of real recordings {subject}/{task}/{arm}/{session}.log|blf|asc
   figures:
     type: object
     additionalProperties: false

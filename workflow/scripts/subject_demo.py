@@ -4,7 +4,7 @@ from pathlib import Path
 
 from exoadapt.runtime import run_rule
 from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol, read_unit
-from exoadapt.subjects.sessions import run_demonstration
+from exoadapt.subjects.sessions import import_demonstration, run_demonstration
 
 
 def main(smk, log):
@@ -13,7 +13,15 @@ def main(smk, log):
     )
     hardware = HardwareSetup.from_config(smk.params.hardware, Path.cwd())
     protocol = SessionProtocol.from_config(smk.params.protocol)
-    outcomes = run_demonstration(unit, Path(smk.output[0]), protocol, hardware, smk.params.rate_hz)
+    out = Path(smk.output[0])
+    if smk.params.recorded:  # a real demonstration, recorded on a rig
+        replies = import_demonstration(
+            unit, Path(smk.params.recorded), out, hardware, smk.params.rate_hz
+        )
+        for arm, table in replies.items():
+            log.info("%s arm: %d replies decoded from the recording", arm, len(table))
+        return
+    outcomes = run_demonstration(unit, out, protocol, hardware, smk.params.rate_hz)
     for arm, outcome in outcomes.items():
         log.info(
             "%s arm: %d cycles, %s", arm, outcome.summary["cycles"], outcome.summary["stop_reason"]

@@ -15,7 +15,8 @@ def main(smk, log):
     hardware = HardwareSetup.from_config(smk.params.hardware, Path.cwd())
     protocol = SessionProtocol.from_config(smk.params.protocol)
     unassisted = Path(smk.input.unassisted[0]) if smk.input.unassisted else None
-    summary = unit_summary(unit, Path(smk.input.trials), unassisted, protocol, hardware.simulated)
+    simulated = hardware.simulated and not smk.params.recorded
+    summary = unit_summary(unit, Path(smk.input.trials), unassisted, protocol, simulated)
     atomic_write_json(smk.output[0], summary)
     log.info(
         "%s %s: RMS tracking error %.4f rad",

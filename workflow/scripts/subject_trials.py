@@ -4,7 +4,7 @@ from pathlib import Path
 
 from exoadapt.runtime import run_rule
 from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol, read_unit
-from exoadapt.subjects.sessions import run_trials
+from exoadapt.subjects.sessions import import_trials, run_trials
 
 
 def main(smk, log):
@@ -13,7 +13,13 @@ def main(smk, log):
     )
     hardware = HardwareSetup.from_config(smk.params.hardware, Path.cwd())
     protocol = SessionProtocol.from_config(smk.params.protocol)
-    models = {arm: Path(smk.input.adapted) / f"{arm}.pt" for arm in unit.arms}
+    if smk.params.recorded:  # real trials, recorded on a rig
+        folders = import_trials(
+            unit, Path(smk.params.recorded), Path(smk.output[0]), protocol, hardware
+        )
+        log.info("decoded %d recorded trials", sum(len(f) for f in folders.values()))
+        return
+    models = {arm: Path(smk.input.adapted[0]) / f"{arm}.pt" for arm in unit.arms}
     outcomes = run_trials(
         unit, Path(smk.output[0]), protocol, hardware, models, Path(smk.input.manifest).parent
     )

@@ -95,13 +95,16 @@ class MotorDriver:
         traffic_log: Any | None = None,
         clock: Callable[[], float] = time.monotonic,
         threaded: bool = True,
+        stamp: Callable[[], float] = time.time,
     ) -> None:
         """``threaded``: a Notifier receives in its own thread (real time); False: nothing
         is received until ``poll()`` (a lockstep simulation, where the caller's thread
-        alone moves time)."""
+        alone moves time). ``stamp``: the timestamp of a frame sent (the epoch time; a
+        lockstep simulation's own time, so its traffic log is in simulated time)."""
         self.bus = bus
         self.device = device
         self.clock = clock
+        self.stamp = stamp
         self._traffic_log = traffic_log
         self._lock = threading.Lock()
         self._send_lock = threading.Lock()
@@ -169,7 +172,7 @@ class MotorDriver:
 
     # --- Sending ----------------------------------------------------------------------
     def send(self, frame: Frame) -> None:
-        message = to_message(frame)
+        message = to_message(frame, self.stamp())
         with self._send_lock:
             self.bus.send(message)
             if self._traffic_log is not None:

@@ -57,6 +57,10 @@ from exoadapt.control.protocol import (
     unpack_command,
 )
 
+# Frames stamped in simulated time (manual mode, the lockstep twin) count from this fixed
+# epoch, 2000-01-01T00:00:00Z: reruns stamp identically, and log readers see real dates.
+SIMULATED_EPOCH_S = 946_684_800.0
+
 HumanTorque = Callable[[float, float, float], float]  # (t s, q rad, dq rad/s) -> N m
 
 
@@ -335,7 +339,12 @@ class MotorEmulator:
     @classmethod
     def virtual(cls, device: Device, channel: str, **kwargs: object) -> MotorEmulator:
         """An emulator on its own ``virtual`` bus at ``channel``, shut down by ``stop()``."""
-        bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+        bus = can.Bus(
+            interface="virtual",
+            channel=channel,
+            receive_own_messages=False,
+            preserve_timestamps=True,  # the emulator stamps its replies (_deliver)
+        )
         emulator = cls(device, bus=bus, **kwargs)  # type: ignore[arg-type]
         emulator._owns_bus = True
         return emulator
@@ -643,6 +652,8 @@ class MotorEmulator:
             arbitration_id=frame.arbitration_id,
             data=frame.data,
             is_extended_id=frame.is_extended_id,
+            # Real time: the epoch; manual (lockstep): the simulated time of the reply.
+            timestamp=time.time() if self._running else SIMULATED_EPOCH_S + self.plant.time,
         )
         try:
             self._bus.send(message, timeout=0.01)

@@ -217,7 +217,10 @@ def run_session(
             resources.callback(emulator.stop)
             if emulator_setup is not None:
                 emulator_setup(emulator)
-        bus = can.Bus(interface=request.interface, channel=request.channel)
+        # On the virtual bus every sender stamps its own frames (the emulator its replies):
+        # in lockstep the traffic log is then in simulated time, as the telemetry.
+        extra = {"preserve_timestamps": True} if request.interface == "virtual" else {}
+        bus = can.Bus(interface=request.interface, channel=request.channel, **extra)
         resources.callback(bus.shutdown)
         traffic = CanTrafficLog(paths.can_log, channel=request.channel)
         resources.callback(traffic.close)
@@ -228,7 +231,12 @@ def run_session(
             assert emulator is not None
             pacer = Lockstep(emulator, on_time)
         driver = MotorDriver(
-            bus, device, traffic_log=traffic, clock=pacer.now, threaded=pacer.real_time
+            bus,
+            device,
+            traffic_log=traffic,
+            clock=pacer.now,
+            threaded=pacer.real_time,
+            stamp=pacer.stamp,
         )
         resources.callback(driver.close)
         if isinstance(pacer, Lockstep):

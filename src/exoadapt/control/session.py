@@ -42,7 +42,7 @@ from exoadapt.control.controller import (
 )
 from exoadapt.control.device import Device
 from exoadapt.control.driver import MotorDriver
-from exoadapt.control.emulator import MotorEmulator
+from exoadapt.control.emulator import SIMULATED_EPOCH_S, MotorEmulator
 from exoadapt.control.protocol import MITCommand
 from exoadapt.control.safety import (
     NonFiniteInput,
@@ -66,6 +66,12 @@ class Pacer(Protocol):
 
     def now(self) -> float: ...
 
+    def stamp(self) -> float:
+        """The time frames and telemetry rows are stamped with, to line up with each other:
+        the epoch time in real time, the simulated time (from ``SIMULATED_EPOCH_S``) in
+        lockstep."""
+        ...
+
     def wait_until(self, deadline: float) -> None: ...
 
     def await_reply(self, driver: MotorDriver, timeout_s: float) -> None: ...
@@ -81,6 +87,9 @@ class RealTime:
 
     def now(self) -> float:
         return time.monotonic()
+
+    def stamp(self) -> float:
+        return time.time()
 
     def wait_until(self, deadline: float) -> None:
         left = deadline - time.monotonic()
@@ -115,6 +124,9 @@ class Lockstep:
 
     def now(self) -> float:
         return self.emulator.time_s
+
+    def stamp(self) -> float:
+        return SIMULATED_EPOCH_S + self.emulator.time_s
 
     def wait_until(self, deadline: float) -> None:
         step = deadline - self.now()
@@ -199,7 +211,7 @@ class CycleRow:
 
     cycle: int
     t: float
-    wall_time: float  # time.time(), to line up with the CAN log
+    wall_time: float  # the pacer's stamp (epoch s; lockstep: simulated), as the CAN log's
     q: float  # rad, measured (NaN before the first reply)
     dq: float  # rad/s
     torque_measured: float  # N m
@@ -406,7 +418,7 @@ class ControlLoop:
         row = CycleRow(
             cycle=cycle,
             t=now - start,
-            wall_time=time.time(),
+            wall_time=self.pacer.stamp(),
             q=q,
             dq=dq,
             torque_measured=reply.torque if reply else math.nan,

@@ -32,6 +32,7 @@ from exoadapt.control.telemetry import read_telemetry
 from exoadapt.errors import InputError
 from exoadapt.io import atomic_path, atomic_write_json
 from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol, StudyUnit, controller_load
+from exoadapt.subjects.recorded import import_session, recorded_demonstration, recording
 from exoadapt.twin.wearer import (
     AssistanceModel,
     HumanControl,
@@ -211,6 +212,38 @@ def run_demonstration(
     with atomic_path(out_dir / DEMO_TABLE) as temporary:
         table.to_parquet(temporary, index=False)
     return outcomes
+
+
+def import_demonstration(
+    unit: StudyUnit, recorded: Path, out_dir: Path, hardware: HardwareSetup, rate_hz: float
+) -> dict[str, pd.DataFrame]:
+    """A real demonstration recorded on a rig (``exoadapt.subjects.recorded``), decoded
+    per arm into ``out_dir/{arm}/`` and as ``out_dir/elbow.parquet``."""
+    replies = {
+        arm: import_session(recording(recorded, arm, "demo"), hardware.device(arm), out_dir / arm)
+        for arm in unit.arms
+    }
+    with atomic_path(out_dir / DEMO_TABLE) as temporary:
+        recorded_demonstration(replies, rate_hz).to_parquet(temporary, index=False)
+    return replies
+
+
+def import_trials(
+    unit: StudyUnit,
+    recorded: Path,
+    out_dir: Path,
+    protocol: SessionProtocol,
+    hardware: HardwareSetup,
+) -> dict[str, list[Path]]:
+    """Real trials recorded on a rig, decoded into ``out_dir/{arm}/{label}/``."""
+    folders: dict[str, list[Path]] = {}
+    for arm in unit.arms:
+        folders[arm] = []
+        for label, _scored in protocol.trial_labels():
+            folder = out_dir / arm / label
+            import_session(recording(recorded, arm, label), hardware.device(arm), folder)
+            folders[arm].append(folder)
+    return folders
 
 
 def _check_complete(outcome: SessionOutcome) -> None:

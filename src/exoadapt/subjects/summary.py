@@ -3,7 +3,8 @@ summary.json``), and the study's table over subjects and tasks.
 
 Tracking error (the paper's measure): the RMS over a trial of the reference the
 controller tracked (the adapted model's prediction) minus the motor's measured angle,
-over the cycles the loop ran (``status == "run"``) with a reference. The unit's
+over the cycles the loop ran (``status == "run"``) with a reference; for a session decoded
+from a real recording, the commanded position minus the measured one while tracking. The unit's
 ``rms_tracking_error_rad`` is the mean over its arms' scored (assisted) trials.
 
 Effort (the twin): the wearer's elbow torque, RMS over the trial; its change in percent
@@ -22,6 +23,7 @@ import pandas as pd
 from exoadapt.control.runner import SessionPaths
 from exoadapt.control.telemetry import read_telemetry
 from exoadapt.subjects.protocol import SessionProtocol, StudyUnit
+from exoadapt.subjects.recorded import RECORDED_TABLE, recorded_tracking_error_rad
 from exoadapt.subjects.sessions import HUMAN_FILE, read_json
 from exoadapt.twin.wearer import Effort
 
@@ -47,14 +49,19 @@ def _effort(folder: Path) -> dict | None:
 
 
 def trial_metrics(folder: Path, label: str, scored: bool) -> dict:
+    """One trial: a session the runner wrote, or one decoded from a real recording."""
     session = read_json(SessionPaths(folder).summary)
-    telemetry = read_telemetry(SessionPaths(folder).telemetry)
+    recorded = folder / RECORDED_TABLE
+    if recorded.is_file():
+        error = recorded_tracking_error_rad(pd.read_parquet(recorded))
+    else:
+        error = tracking_error_rad(read_telemetry(SessionPaths(folder).telemetry))
     return {
         "trial": label,
         "scored": scored,
         "stop_reason": session["stop_reason"],
         "duration_s": session["stop_time_s"],
-        "rms_tracking_error_rad": tracking_error_rad(telemetry),
+        "rms_tracking_error_rad": error,
         **(_effort(folder) or {}),
     }
 

@@ -1,0 +1,113 @@
+"""Real sessions recorded on a rig, picked up instead of the twin's.
+
+Place a subject's recordings for a task under ``<hardware.recorded>/{subject}/{task}/``
+(default ``sessions/``), one CAN traffic file per arm and session, named as the study's
+sessions: ``{arm}/demo.log``, ``{arm}/familiarisation_1.log`` .., ``{arm}/assisted_1.log``
+.. (candump ``.log``, Vector ``.blf`` or ``.asc``). sEMG (CSV or C3D) and COSMED exports
+for the same sessions go beside them, under ``emg/`` and ``metabolic/``, for the analysis.
+When such a folder exists, the workflow decodes these files (``exoadapt.control.recorded``)
+instead of running the twin: the demonstration becomes the elbow table the adaptation
+reads, and each trial a table of the motor's replies with the command in force, whose
+tracking error is the commanded position against the measured one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from exoadapt.control.device import Device
+from exoadapt.control.recorded import read_recorded_session
+from exoadapt.errors import InputError
+from exoadapt.io import atomic_path, atomic_write_json
+
+RECORDING_SUFFIXES = (".log", ".blf", ".asc")
+RECORDED_TABLE = "recorded.parquet"
+
+
+def recorded_folder(root: Path, subject: str, task: str) -> Path | None:
+    folder = Path(root) / subject / task
+    return folder if folder.is_dir() else None
+
+
+def recording(folder: Path, arm: str, label: str) -> Path:
+    """The one recording of session ``label`` of ``arm`` in ``folder``."""
+    found = [folder / arm / f"{label}{suffix}" for suffix in RECORDING_SUFFIXES]
+    found = [path for path in found if path.is_file()]
+    if not found:
+        names = " or ".join(f"{arm}/{label}{s}" for s in RECORDING_SUFFIXES)
+        raise InputError(folder, f"no recording of this session: expected {names}")
+    if len(found) > 1:
+        raise InputError(folder, f"several recordings of one session: {[p.name for p in found]}")
+    return found[0]
+
+
+def import_session(path: Path, device: Device, out: Path) -> pd.DataFrame:
+    """Decode one recording into ``out/recorded.parquet`` and ``out/summary.json``."""
+    session = read_recorded_session(path, device)
+    replies = session.replies
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out / RECORDED_TABLE) as temporary:
+        replies.to_parquet(temporary, index=False)
+    atomic_write_json(
+        out / "summary.json",
+        {
+            "stop_reason": "recorded",
+            "stop_message": f"decoded from {path.name}",
+            "stop_time_s": float(replies["t"].iloc[-1]),
+            "source": str(path),
+            "source_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+            "replies": int(session.counts.replies),
+            "commands": int(session.counts.commands),
+        },
+    )
+    return replies
+
+
+def recorded_demonstration(replies: dict[str, pd.DataFrame], rate_hz: float) -> pd.DataFrame:
+    """The recorded demonstrations as one elbow table at ``rate_hz`` (arms not recorded:
+    NaN), the motor's measured angle over the span every arm covers."""
+    start = max(float(r["timestamp"].iloc[0]) for r in replies.values())
+    end = min(float(r["timestamp"].iloc[-1]) for r in replies.values())
+    if not end > start:
+        raise ValueError("the arms' demonstrations do not overlap in time")
+    grid = start + np.arange(int(np.floor((end - start) * rate_hz)) + 1) / rate_hz
+    columns: dict[str, np.ndarray] = {"t": grid - start}
+    for side in ("right", "left"):
+        if side in replies:
+            table = replies[side]
+            q = np.interp(grid, table["timestamp"].to_numpy(float), table["q"].to_numpy(float))
+            columns[f"elbow_{side}_rad"] = q
+            columns[f"elbow_{side}_velocity_rad_s"] = np.gradient(q, 1 / rate_hz)
+        else:
+            columns[f"elbow_{side}_rad"] = np.full_like(grid, np.nan)
+            columns[f"elbow_{side}_velocity_rad_s"] = np.full_like(grid, np.nan)
+    columns["fit_error_mm"] = np.zeros_like(grid)
+    return pd.DataFrame(columns)
+
+
+def recorded_tracking_error_rad(replies: pd.DataFrame) -> float:
+    """RMS of commanded minus measured position while the motor was enabled and tracking
+    (kp > 0); NaN when it never was."""
+    tracking = replies[replies["enabled"] & (replies["command_kp"] > 0)]
+    error = (tracking["command_position"] - tracking["q"]).to_numpy(float)
+    error = error[np.isfinite(error)]
+    return float(np.sqrt(np.mean(error**2))) if error.size else float("nan")
+
+
+def unit_recordings(folder: Path | None, arms: tuple[str, ...], labels: list[str]) -> list[str]:
+    """The recording files a rule needs for ``labels`` of a recorded unit (none when the
+    unit is not recorded). A session with no file is listed under its ``.log`` name, so
+    that Snakemake names the missing input."""
+    if folder is None:
+        return []
+    needed = []
+    for arm in arms:
+        for label in labels:
+            files = [folder / arm / f"{label}{suffix}" for suffix in RECORDING_SUFFIXES]
+            existing = [str(path) for path in files if path.is_file()]
+            needed += existing or [str(files[0])]
+    return needed
