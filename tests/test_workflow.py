@@ -135,6 +135,22 @@ def test_dry_run_subject_target(tmp_path):
     assert "results/train/meta_training/model.pt" in adapt.inputs
 
 
+def test_on_a_real_rig_the_hardware_rules_take_the_can_bus_one_at_a_time(tmp_path):
+    config = {
+        "study": {"subjects": ["S01"], "tasks": ["carry_water_pack_6kg"]},
+        "hardware": {"interface": "socketcan", "channel": "can0"},
+    }
+    jobs = [job for job in dry_run(["subject_S01"], config=config, workdir=tmp_path)]
+    bus = {job.rule: dict(job.resources).get("can_bus", 0) for job in jobs}
+    assert bus["subject_demo"] == bus["subject_trials"] == 1
+    assert bus["subject_adapt"] == bus["subject_summary"] == 0
+    assert "subject_unassisted" not in bus  # the real baseline is recorded, not simulated
+    profile = yaml.safe_load((REPO_ROOT / "profiles/default/config.yaml").read_text())
+    assert "can_bus=1" in profile["resources"]
+    twin = dry_run(["subject_S01"], config={"study": config["study"]}, workdir=tmp_path)
+    assert all(dict(job.resources).get("can_bus", 0) == 0 for job in twin)
+
+
 def _tiny_upstream(workdir: Path) -> None:
     """The shared outputs a subject target needs: a meta-learned model, a manifest."""
     from exoadapt.meta.checkpoint import ModelFile, write_model_file

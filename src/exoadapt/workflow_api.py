@@ -31,6 +31,7 @@ class PlannedJob:
     rule: str
     outputs: tuple[str, ...]
     inputs: tuple[str, ...] = ()
+    resources: tuple[tuple[str, int], ...] = ()  # the job's declared resources (can_bus, ...)
 
 
 def _settings():
@@ -86,7 +87,16 @@ def dry_run(
         dag = workflow_api._workflow.dag  # the planned DAG; no public accessor exists
         return sorted(
             (
-                PlannedJob(job.rule.name, tuple(map(str, job.output)), tuple(map(str, job.input)))
+                PlannedJob(
+                    job.rule.name,
+                    tuple(map(str, job.output)),
+                    tuple(map(str, job.input)),
+                    tuple(
+                        (name, value)
+                        for name, value in job.resources.items()
+                        if not name.startswith("_") and isinstance(value, int)
+                    ),
+                )
                 for job in dag.jobs
             ),
             key=lambda job: (job.rule, job.outputs),
