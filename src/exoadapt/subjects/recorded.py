@@ -67,26 +67,40 @@ def import_session(path: Path, device: Device, out: Path) -> pd.DataFrame:
     return replies
 
 
-def recorded_demonstration(replies: dict[str, pd.DataFrame], rate_hz: float) -> pd.DataFrame:
-    """The recorded demonstrations as one elbow table at ``rate_hz`` (arms not recorded:
-    NaN), the motor's measured angle over the span every arm covers."""
-    start = max(float(r["timestamp"].iloc[0]) for r in replies.values())
-    end = min(float(r["timestamp"].iloc[-1]) for r in replies.values())
+def elbow_table_on_grid(
+    samples: dict[str, tuple[np.ndarray, np.ndarray]], rate_hz: float
+) -> pd.DataFrame:
+    """An elbow table (``exoadapt.retarget.contract``) at ``rate_hz`` from each arm's
+    measured (t s, q rad): resampled on one grid over the span every arm covers, the
+    velocity its central difference, an arm not measured NaN, t from 0."""
+    start = max(float(t[0]) for t, _ in samples.values())
+    end = min(float(t[-1]) for t, _ in samples.values())
     if not end > start:
-        raise ValueError("the arms' demonstrations do not overlap in time")
+        raise ValueError("the arms' recordings do not overlap in time")
     grid = start + np.arange(int(np.floor((end - start) * rate_hz)) + 1) / rate_hz
     columns: dict[str, np.ndarray] = {"t": grid - start}
     for side in ("right", "left"):
-        if side in replies:
-            table = replies[side]
-            q = np.interp(grid, table["timestamp"].to_numpy(float), table["q"].to_numpy(float))
+        if side in samples:
+            q = np.interp(grid, *samples[side])
             columns[f"elbow_{side}_rad"] = q
             columns[f"elbow_{side}_velocity_rad_s"] = np.gradient(q, 1 / rate_hz)
         else:
             columns[f"elbow_{side}_rad"] = np.full_like(grid, np.nan)
             columns[f"elbow_{side}_velocity_rad_s"] = np.full_like(grid, np.nan)
-    columns["fit_error_mm"] = np.zeros_like(grid)
+    columns["fit_error_mm"] = np.zeros_like(grid)  # measured by the motor's encoder
     return pd.DataFrame(columns)
+
+
+def recorded_demonstration(replies: dict[str, pd.DataFrame], rate_hz: float) -> pd.DataFrame:
+    """The recorded demonstrations as one elbow table at ``rate_hz``: the motor's measured
+    angle on the recording's own clock."""
+    return elbow_table_on_grid(
+        {
+            arm: (table["timestamp"].to_numpy(float), table["q"].to_numpy(float))
+            for arm, table in replies.items()
+        },
+        rate_hz,
+    )
 
 
 def recorded_tracking_error_rad(replies: pd.DataFrame) -> float:

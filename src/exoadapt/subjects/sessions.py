@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,7 +31,12 @@ from exoadapt.control.telemetry import read_telemetry
 from exoadapt.errors import InputError
 from exoadapt.io import atomic_path, atomic_write_json
 from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol, StudyUnit, controller_load
-from exoadapt.subjects.recorded import import_session, recorded_demonstration, recording
+from exoadapt.subjects.recorded import (
+    elbow_table_on_grid,
+    import_session,
+    recorded_demonstration,
+    recording,
+)
 from exoadapt.twin.wearer import (
     AssistanceModel,
     HumanControl,
@@ -152,8 +156,7 @@ def _wearer(
 
 def demonstration_table(sessions: dict[str, Path], rate_hz: float) -> pd.DataFrame:
     """The demonstration as an elbow table at ``rate_hz`` (the dataset's): each recorded
-    arm's measured motor angle resampled on one grid from its first reply to its last
-    common sample; an arm not recorded is NaN."""
+    arm's measured motor angle, on the loop's clock."""
     recorded: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for arm, folder in sessions.items():
         telemetry = read_telemetry(SessionPaths(folder).telemetry)
@@ -161,21 +164,7 @@ def demonstration_table(sessions: dict[str, Path], rate_hz: float) -> pd.DataFra
         if len(rows) < 2:
             raise InputError(folder, "the demonstration recorded no motion", "q")
         recorded[arm] = (rows["t"].to_numpy(float), rows["q"].to_numpy(float))
-    start = max(t[0] for t, _ in recorded.values())
-    end = min(t[-1] for t, _ in recorded.values())
-    grid = start + np.arange(math.floor((end - start) * rate_hz) + 1) / rate_hz
-    columns: dict[str, np.ndarray] = {"t": grid - start}
-    for side in ("right", "left"):
-        if side in recorded:
-            t, q = recorded[side]
-            resampled = np.interp(grid, t, q)
-            columns[f"elbow_{side}_rad"] = resampled
-            columns[f"elbow_{side}_velocity_rad_s"] = np.gradient(resampled, 1 / rate_hz)
-        else:
-            columns[f"elbow_{side}_rad"] = np.full_like(grid, np.nan)
-            columns[f"elbow_{side}_velocity_rad_s"] = np.full_like(grid, np.nan)
-    columns["fit_error_mm"] = np.zeros_like(grid)  # measured by the motor's encoder
-    return pd.DataFrame(columns)
+    return elbow_table_on_grid(recorded, rate_hz)
 
 
 def run_demonstration(
