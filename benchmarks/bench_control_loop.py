@@ -18,7 +18,7 @@ the same period statistics of the bare loop with ``period_p99_ratio_vs_bare``, a
 ``lockstep_compute_p50_ms``/``_p99_ms``: the same session in lockstep timing, where the
 emulator's threads are still while the loop computes (the cycle's own cost), and
 ``lockstep_compute_p99_ms_study_horizon`` the same with the study's reference, the forecast
-10 samples ahead (ten network steps per prediction). Targets:
+5 samples ahead (five network steps per prediction). Targets:
 ``compute_p99_ms`` at most 0.5, ``period_p99_ms`` at most 1.0 on an idle machine; a 500 Hz
 period is 2 ms by design, so ``period_jitter_p99_ms`` (|period - 2 ms|) is reported for it.
 """
@@ -40,7 +40,7 @@ DURATION_S = 10.0
 MODEL = REPO / "results/train/meta_training/model.pt"
 DATASET = REPO / "results/dataset"
 DEMO = REPO / "results/retarget/synthetic/S01-dumbbell_lift-00.parquet"
-STUDY_HORIZON_STEPS = 10  # config sessions.horizon_steps
+STUDY_HORIZON_STEPS = 5  # config sessions.horizon_steps
 
 
 def bare_loop(rate_hz: float, duration_s: float) -> np.ndarray:

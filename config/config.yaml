@@ -111,7 +111,8 @@ sessions:
   rate_hz: 500                  # control rate
   kp: 20.0                      # N m/rad about the reference
   kd: 0.5                       # N m s/rad
-  horizon_steps: 10             # the reference: the forecast 10 samples (100 ms) ahead
+  horizon_steps: 5              # the reference: the forecast 5 samples (50 ms) ahead; see
+                                # exoadapt.subjects.protocol for why not more at this kd
   timing: lockstep              # the twin in simulated time (deterministic)
   gravity_support: sustained    # g_hat scaled to the motor's continuous torque ("full": as is)
 

@@ -38,9 +38,13 @@ class SessionProtocol:
     rate_hz: float = 500.0
     kp: float = 20.0  # N m/rad, the controller's stiffness about the reference
     kd: float = 0.5  # N m s/rad
-    # The reference: the adapted model's forecast this many dataset samples ahead (10 at
-    # 100 Hz: 100 ms, the evaluation's headline horizon), so the device leads the arm.
-    horizon_steps: int = 10
+    # The reference: the adapted model's forecast this many dataset samples ahead (5 at
+    # 100 Hz: 50 ms), so that the device leads the arm. Tracking a forecast h ahead with
+    # stiffness kp pushes along the motion like a velocity gain of kp h: beyond kd it is
+    # negative damping the wearer must absorb. At kp 20, kd 0.5 and 50 ms the excess is
+    # 0.5 N m s/rad, within the wearer's own 0.8; at 100 ms (1.5) a light arm oscillates
+    # until the speed limit stops the session (measured on the twin).
+    horizon_steps: int = 5
     timing: str = "lockstep"  # the twin in simulated time ("real": wall clock)
     # "sustained": the gravity compensation scaled so that its peak is the motor's
     # continuous torque (what the drive can hold for a whole session); "full": the paper's
