@@ -36,7 +36,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import mujoco
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
@@ -176,7 +175,6 @@ def configure_plant(plant: ElbowPlant, limb: LimbSetup) -> None:
         plant.set_output_friction(0.0, 0.0)
         model.dof_armature[:] = 0.0
     plant.load_kg = limb.load_kg  # also refreshes the model's derived constants
-    mujoco.mj_forward(model, mujoco.MjData(model))
 
 
 @dataclass(frozen=True)
