@@ -103,11 +103,11 @@ class Normalisation:
             raise InputError(MANIFEST_NAME, str(error), "normalisation") from None
 
     def features(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """(N, 2) float32: normalised angle, normalised velocity."""
+        """(..., 2) float32: normalised angle, normalised velocity (any leading shape)."""
         angle = self.angle(q)
-        out = np.empty((len(angle), 2), dtype=np.float32)  # cast on assignment, as astype
-        out[:, 0] = angle
-        out[:, 1] = (np.asarray(dq, dtype=np.float64) - self.dq_mean) / self.dq_std
+        out = np.empty((*angle.shape, 2), dtype=np.float32)  # cast on assignment, as astype
+        out[..., 0] = angle
+        out[..., 1] = (np.asarray(dq, dtype=np.float64) - self.dq_mean) / self.dq_std
         return out
 
     def angle(self, q_rad: np.ndarray) -> np.ndarray:
