@@ -1,0 +1,1 @@
+"""Physiological measures of effort: surface EMG and metabolic cost (respirometry)."""
