@@ -78,6 +78,9 @@ def test_a_bilateral_task_runs_every_session_and_reruns_identically(catalogue, t
     summary = run_unit(unit, tmp_path / "first", upstream)
     again = run_unit(unit, tmp_path / "second", upstream)
     assert summary == again  # one seed, lockstep timing: the same numbers
+    for arm in ("right", "left"):  # and the same policy feature files, byte for byte
+        first_features = (tmp_path / "first" / f"{arm}.npz").read_bytes()
+        assert first_features == (tmp_path / "second" / f"{arm}.npz").read_bytes()
     assert summary["arms"] == ["right", "left"]
     assert len(summary["rms_tracking_error_rad_per_trial"]) == 2 * PROTOCOL.assisted_trials
     assert summary["rms_tracking_error_rad"] == pytest.approx(

@@ -19,7 +19,7 @@ import torch
 from exoadapt.control.prediction import ADAPTED_Z, NetworkPredictor, read_normalisation
 from exoadapt.control.runner import elbow_angles
 from exoadapt.errors import InputError
-from exoadapt.io import atomic_path
+from exoadapt.io import load_npz_arrays, write_npz
 from exoadapt.meta.checkpoint import ModelFile, read_model_file, write_model_file
 
 
@@ -65,8 +65,7 @@ def adapt_to_demonstration(
     demo_sha256 = hashlib.sha256(Path(demo_table).read_bytes()).hexdigest()
     write_model_file(out_model, adapted_model_file(meta, predictor, demo_sha256))
     features = policy_features(meta, predictor)
-    with atomic_path(out_features) as temporary, open(temporary, "wb") as handle:
-        np.savez(handle, **features)
+    write_npz(out_features, features)  # reproducible bytes, never pickled
     return {
         "arm": arm,
         "demo_samples": len(q),
@@ -76,8 +75,5 @@ def adapt_to_demonstration(
 
 
 def read_policy_features(path: Path) -> dict[str, np.ndarray]:
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            return {name: archive[name] for name in archive.files}
-    except (OSError, ValueError) as error:
-        raise InputError(path, f"not a policy feature file: {error}") from None
+    """A policy feature file's arrays (never unpickled; bad files are InputErrors)."""
+    return load_npz_arrays(path, keys=("parameter_change", "encoder_mean"))
