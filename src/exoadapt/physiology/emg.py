@@ -25,17 +25,13 @@ conditions, and over several units (subjects, muscles) the mean of the per-unit 
 with a Student-t interval and the paired t-test on the envelope means.
 
 Readers take the analog channels of a Vicon Nexus CSV export (``Devices`` block) or of a
-C3D file (parsed by ezc3d in a child process, as ``exoadapt.motion.readers.c3d`` does).
+C3D file (parsed by ezc3d in a child process: ``exoadapt.motion.readers.c3d.parse_in_child``).
 """
 
 from __future__ import annotations
 
 import csv
 import math
-import os
-import subprocess
-import sys
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,10 +41,7 @@ from scipy import signal as sps
 from scipy import stats
 
 from exoadapt.errors import InputError
-from exoadapt.io import load_npz_arrays
-
-C3D_PARSE_TIMEOUT_S = 60.0
-
+from exoadapt.motion.readers.c3d import parse_in_child
 
 # --- settings and results ---------------------------------------------------------------
 
@@ -305,7 +298,7 @@ def read_emg_c3d(path: str | Path, channel: str) -> EmgRecording:
     after the dot (``EMG4``) or the part before it (``Biceps``); values as ezc3d scales them."""
     path = Path(path)
     _check_c3d_header(path, channel)
-    arrays = _load_c3d_analogs(path, channel)
+    arrays = parse_in_child(path, _CHILD, channel)
     labels = [str(label).strip() for label in arrays.get("labels", np.array([])).ravel()]
     analogs = np.asarray(arrays.get("analogs", np.empty((0, 0))), dtype=np.float64)
     if analogs.ndim != 2 or analogs.shape[0] == 0 or not labels:
@@ -499,24 +492,3 @@ except Exception as error:
     sys.stderr.write(f"{type(error).__name__}: {error}")
     sys.exit(3)
 """
-
-
-def _load_c3d_analogs(path: Path, channel: str) -> dict[str, np.ndarray]:
-    with tempfile.TemporaryDirectory(prefix="exoadapt_emg_") as folder:
-        output = Path(folder) / "analogs.npz"
-        try:
-            done = subprocess.run(
-                [sys.executable, "-P", "-c", _CHILD, os.fspath(path), os.fspath(output)],
-                capture_output=True,
-                timeout=C3D_PARSE_TIMEOUT_S,
-                stdin=subprocess.DEVNULL,
-            )
-        except subprocess.TimeoutExpired:
-            raise InputError(
-                path, f"the C3D parser did not finish in {C3D_PARSE_TIMEOUT_S:.0f} s", channel
-            ) from None
-        if done.returncode != 0 or not output.is_file():
-            lines = done.stderr.decode("utf-8", "replace").strip().splitlines()
-            detail = lines[-1] if lines else f"exit status {done.returncode}"
-            raise InputError(path, f"not a readable C3D file ({detail})", channel)
-        return load_npz_arrays(output)

@@ -277,11 +277,12 @@ except Exception as error:
 """
 
 
-def _load(path: Path) -> dict[str, np.ndarray]:
-    """ezc3d's reading of the file, from a child process: ``points`` (4, n, T), and where
-    present ``residuals`` (1, n, T), ``header_rate`` and ``POINT_<name>`` parameters."""
+def parse_in_child(path: Path, code: str, field: str | None = None) -> dict[str, np.ndarray]:
+    """Run ``code`` (``python -P -c code PATH OUT.npz``) in a child process, since ezc3d can
+    crash or hang on a corrupt file, and return the arrays it wrote. The child exits with
+    status 3 after writing ezc3d's error to stderr. Failures are InputErrors naming
+    ``path`` (and ``field``, if given); the timeout grows with the file's size."""
     timeout = PARSE_TIMEOUT_S + PARSE_SECONDS_PER_MB * path.stat().st_size / 1e6
-    code = _CHILD.replace("NAMES", repr(_POINT_PARAMETERS))
     with tempfile.TemporaryDirectory(prefix="exoadapt_c3d_") as folder:
         output = Path(folder) / "c3d.npz"
         try:
@@ -293,19 +294,27 @@ def _load(path: Path) -> dict[str, np.ndarray]:
             )
         except subprocess.TimeoutExpired:
             raise InputError(
-                path, f"the C3D parser did not finish in {timeout:.0f} s (corrupt file?)"
+                path, f"the C3D parser did not finish in {timeout:.0f} s (corrupt file?)", field
             ) from None
         message = done.stderr.decode("utf-8", "replace").strip().splitlines()
         if done.returncode == 3:  # ezc3d raised an error
             detail = message[-1] if message else "no message"
-            raise InputError(path, f"not a readable C3D file ({detail})")
+            raise InputError(path, f"not a readable C3D file ({detail})", field)
         if done.returncode != 0 or not output.is_file():
             if done.returncode < 0:
                 how = f"was killed by signal {_signal_name(-done.returncode)}"
             else:
                 how = f"exited with status {done.returncode}"
-            raise InputError(path, f"the C3D parser crashed on this file (corrupt file?): it {how}")
-        arrays = load_npz_arrays(output)
+            raise InputError(
+                path, f"the C3D parser crashed on this file (corrupt file?): it {how}", field
+            )
+        return load_npz_arrays(output)
+
+
+def _load(path: Path) -> dict[str, np.ndarray]:
+    """ezc3d's reading of the file, from a child process: ``points`` (4, n, T), and where
+    present ``residuals`` (1, n, T), ``header_rate`` and ``POINT_<name>`` parameters."""
+    arrays = parse_in_child(path, _CHILD.replace("NAMES", repr(_POINT_PARAMETERS)))
     if "points" not in arrays:
         raise InputError(path, "the C3D parser gave no points")
     return arrays
