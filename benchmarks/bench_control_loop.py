@@ -32,7 +32,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 REPO = Path(__file__).resolve().parents[1]
 RATE_HZ = 500.0
@@ -64,12 +63,10 @@ def bare_loop(rate_hz: float, duration_s: float) -> np.ndarray:
 def _replay_table(folder: Path) -> Path:
     t = np.arange(0, DURATION_S + 2, 0.01)
     q = 1.2 + 0.4 * np.sin(2 * np.pi * 0.3 * t)
-    dq = np.gradient(q, t)
+    from exoadapt.retarget.contract import elbow_table_of
+
     path = folder / "replay.parquet"
-    columns = {"t": t, "fit_error_mm": np.zeros_like(t)}
-    for arm in ("right", "left"):
-        columns |= {f"elbow_{arm}_rad": q, f"elbow_{arm}_velocity_rad_s": dq}
-    pd.DataFrame(columns).to_parquet(path)
+    elbow_table_of(t, q).to_parquet(path)
     return path
 
 

@@ -7,7 +7,6 @@ import json
 import os
 
 import numpy as np
-import pandas as pd
 import pytest
 import torch
 
@@ -19,6 +18,7 @@ from exoadapt.meta.checkpoint import ModelFile, write_model_file
 from exoadapt.meta.maml import MAML, MAMLConfig, adapt, predict
 from exoadapt.model.network import NetworkConfig
 from exoadapt.model.rollout import VelocityRule
+from exoadapt.retarget.contract import elbow_table_of
 
 NORMALISATION = Normalisation(q_mean=1.0, q_std=0.4, dq_mean=0.0, dq_std=2.0)
 RATE_HZ = 100.0
@@ -110,10 +110,7 @@ def test_a_session_driven_by_the_network(tmp_path):
     (dataset / "manifest.json").write_text(json.dumps(manifest))
     t, q = motion()
     demo = tmp_path / "demo.parquet"
-    columns = {"t": t, "fit_error_mm": np.zeros_like(t)}
-    for arm in ("right", "left"):
-        columns |= {f"elbow_{arm}_rad": q, f"elbow_{arm}_velocity_rad_s": np.gradient(q, t)}
-    pd.DataFrame(columns).to_parquet(demo)
+    elbow_table_of(t, q).to_parquet(demo)
     request = SessionRequest(
         subject="S01",
         task="network",

@@ -37,6 +37,7 @@ from exoadapt.control.recorded import (
 from exoadapt.control.runner import SessionPaths, SessionRequest, run_session
 from exoadapt.control.telemetry import read_can_log, read_telemetry
 from exoadapt.errors import InputError
+from exoadapt.retarget.contract import elbow_table_of
 
 FIRMWARES = ("v2", "v3")
 _channels = itertools.count()
@@ -49,18 +50,8 @@ def emulated(request, tmp_path_factory) -> dict:
     folder = tmp_path_factory.mktemp(f"emulated-{firmware}")
     t = np.arange(0, 5, 0.01)
     q = 1.0 + 0.3 * np.sin(2 * np.pi * 0.8 * t)
-    dq = np.gradient(q, t)
     replay = folder / "replay.parquet"
-    pd.DataFrame(
-        {
-            "t": t,
-            "elbow_right_rad": q,
-            "elbow_right_velocity_rad_s": dq,
-            "elbow_left_rad": q,
-            "elbow_left_velocity_rad_s": dq,
-            "fit_error_mm": np.zeros_like(t),
-        }
-    ).to_parquet(replay)
+    elbow_table_of(t, q).to_parquet(replay)
     emulators: list = []
     summary = run_session(
         SessionRequest(

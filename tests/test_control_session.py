@@ -31,6 +31,7 @@ from exoadapt.control.session import ControlLoop, LoopSettings
 from exoadapt.control.telemetry import read_can_log, read_completion, read_telemetry
 from exoadapt.errors import InputError
 from exoadapt.paths import REPO_ROOT
+from exoadapt.retarget.contract import elbow_table_of
 
 # The loop runs at 50 Hz here with the device file's timeouts scaled to it (two periods for
 # stale telemetry, three for the watchdog, as the file sets them for 500 Hz): the claims
@@ -52,18 +53,8 @@ def scaled_device(firmware: str = "v2"):
 def replay(tmp_path) -> Path:
     t = np.arange(0, 20, 0.01)
     q = 1.0 + 0.3 * np.sin(2 * np.pi * 0.4 * t)
-    dq = np.gradient(q, t)
     path = tmp_path / "replay.parquet"
-    pd.DataFrame(
-        {
-            "t": t,
-            "elbow_right_rad": q,
-            "elbow_right_velocity_rad_s": dq,
-            "elbow_left_rad": q,
-            "elbow_left_velocity_rad_s": dq,
-            "fit_error_mm": np.zeros_like(t),
-        }
-    ).to_parquet(path)
+    elbow_table_of(t, q).to_parquet(path)
     return path
 
 

@@ -116,7 +116,7 @@ def _effort_after_learning(unit, arm, lead_s, mirrored, tmp_path, protocol, load
         )
         q = intent.q[0] + intent.q.max() - intent.q if mirrored else intent.q
         replay = tmp_path / f"{lead_s}-{mirrored}-{trial}.parquet"
-        IntendedMotion.of(intent.times, q).table(arm).to_parquet(replay)
+        IntendedMotion.of(intent.times, q).table().to_parquet(replay)
         wearer = Wearer(intent, LimbDynamics(1.0, 0.0, 0.0), assistance=assistance)
 
         def put_wearer_in(emulator, wearer=wearer, intent=intent):

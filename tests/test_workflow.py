@@ -191,15 +191,13 @@ def test_real_recordings_are_decoded_instead_of_running_the_twin(tmp_path):
     time, the motor moving the arm along a replay: the demonstration too, since the
     emulated arm has no wearer to move it), nothing is simulated."""
     from exoadapt.control.runner import SessionRequest, run_session
+    from exoadapt.retarget.contract import elbow_table_of
 
     _tiny_upstream(tmp_path)
     t = np.arange(0, 4, 0.01)
     q = 1.0 + 0.4 * np.sin(2 * np.pi * 0.4 * t)
     replay = tmp_path / "replay.parquet"
-    columns = {"t": t, "fit_error_mm": np.zeros_like(t)}
-    for side in ("right", "left"):
-        columns |= {f"elbow_{side}_rad": q, f"elbow_{side}_velocity_rad_s": np.gradient(q, t)}
-    pd.DataFrame(columns).to_parquet(replay)
+    elbow_table_of(t, q).to_parquet(replay)
     recorded = tmp_path / "rig" / "S04" / "ok_gesture" / "right"
     recorded.mkdir(parents=True)
     for label in ("demo", "familiarisation_1", "assisted_1", "assisted_2"):

@@ -29,6 +29,19 @@ TABLE_COLUMNS = (
 )
 
 
+def elbow_table_of(t: np.ndarray, q: np.ndarray, dq: np.ndarray | None = None) -> pd.DataFrame:
+    """An elbow table of one motion done by both arms (a replay, a test's motion): ``dq``
+    the gradient of ``q`` over ``t`` unless given, no fit error."""
+    t, q = np.asarray(t, dtype=float), np.asarray(q, dtype=float)
+    dq = np.gradient(q, t) if dq is None else np.asarray(dq, dtype=float)
+    columns = {"t": t}
+    for side in SIDES:
+        columns[f"elbow_{side}_rad"] = q
+        columns[f"elbow_{side}_velocity_rad_s"] = dq
+    columns["fit_error_mm"] = np.zeros_like(t)
+    return pd.DataFrame(columns)[list(TABLE_COLUMNS)]
+
+
 def elbow_table(result: Retargeted) -> pd.DataFrame:
     frames = np.arange(len(result.fit_error_mm)) / result.fps
     columns = {"t": result.times_s}

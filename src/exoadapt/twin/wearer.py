@@ -47,6 +47,7 @@ from exoadapt.catalogue.tasks import Task
 from exoadapt.control.device import Span
 from exoadapt.control.plant import GRAVITY_M_S2, ElbowPlant
 from exoadapt.motion.synthetic import clip_seed, performed_angles
+from exoadapt.retarget.contract import elbow_table_of
 
 INTENT_RATE_HZ = 100.0  # the generator's sampling of the intended motion (splined after)
 LIMIT_MARGIN_RAD = 0.08  # the intended motion stays this far inside the soft limits
@@ -83,14 +84,9 @@ class IntendedMotion:
         spline = self._spline
         return float(spline(t)), float(spline(t, 1)), float(spline(t, 2))
 
-    def table(self, arm: str) -> pd.DataFrame:
+    def table(self) -> pd.DataFrame:
         """An elbow table (``exoadapt.retarget.contract``) of this motion, both arms equal."""
-        dq = self._spline(self.times, 1)
-        columns = {"t": self.times, "fit_error_mm": np.zeros_like(self.times)}
-        for side in ("right", "left"):
-            columns[f"elbow_{side}_rad"] = self.q
-            columns[f"elbow_{side}_velocity_rad_s"] = dq
-        return pd.DataFrame(columns)
+        return elbow_table_of(self.times, self.q, self._spline(self.times, 1))
 
 
 def _inside(q: NDArray[np.float64], span: Span, margin: float) -> NDArray[np.float64]:
