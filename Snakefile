@@ -31,6 +31,7 @@ include: "workflow/rules/retarget_quicklook.smk"
 include: "workflow/rules/dataset.smk"
 include: "workflow/rules/train.smk"
 include: "workflow/rules/sessions.smk"
+include: "workflow/rules/analysis.smk"
 
 
 rule all:

@@ -106,7 +106,7 @@ evaluation:
 sessions:
   in_all: true
   trial_duration_s: 10.0        # each session's length
-  familiarisation_trials: 2     # recorded, not scored: the wearer learns the device
+  familiarisation_trials: 1     # recorded, not scored: the wearer learns the device
   assisted_trials: 5            # scored, as the paper's five trials
   rate_hz: 500                  # control rate
   kp: 20.0                      # N m/rad about the reference
@@ -128,5 +128,9 @@ hardware:
   device_file: hardware/ak60_6.yaml
   recorded: sessions            # the folder of real recordings (absent: none)
 
+# The paper's figures and tables (workflow/rules/analysis.smk, results/figures/,
+# results/tables/); the twin's sEMG and metabolic power (exoadapt.subjects.physiology).
 figures:
   dpi: 200
+  trajectory_subject: null      # fig. 5's subject (null: the study's first)
+  cross_user_tasks: [1, 2, 4]   # fig. 7's tasks, by the paper's task number

@@ -14,7 +14,7 @@ import yaml
 from conftest import COHORT_FILE
 from exoadapt.motion.clip import read_clip
 from exoadapt.paths import REPO_ROOT
-from exoadapt.workflow_api import dry_run, lint, run, unaccepted_lints
+from exoadapt.workflow_api import dry_run, lint, report, run, unaccepted_lints
 
 pytestmark = pytest.mark.workflow
 
@@ -46,6 +46,16 @@ SUBJECT_RULES = (
     "subject_trials",
     "subject_unassisted",
     "subject_summary",
+    "subject_policies",
+    "subject_physiology",
+)
+PAPER_RULES = (
+    "fig_cross_task",
+    "fig_cross_user",
+    "fig_policy_tsne",
+    "fig_metabolic",
+    "fig_adaptation_curves",
+    "paper_tables",
 )
 
 
@@ -70,13 +80,16 @@ def test_dry_run_all(tmp_path):
         "video_to_smpl",
         "video_contact_sheet",
         "study_sessions",
+        "study_physiology",
+        *PAPER_RULES,
     ]
     assert (
         rules_of(jobs)
         == sorted(
             singles
             + ["subject_profile"] * 5
-            # 5 subjects x 5 tasks: demonstration, adaptation, trials, baseline, summary
+            # 5 subjects x 5 tasks: demonstration, adaptation, trials, baseline, summary,
+            # a policy per trial, the twin's physiology
             + [rule for rule in SUBJECT_RULES[1:] for _ in range(25)]
             + ["synthetic_performer"] * 21
             + ["import_motion"] * 8
@@ -183,6 +196,72 @@ def test_a_subject_target_runs_on_its_own_once_the_shared_outputs_exist(tmp_path
     assert len(summary["rms_tracking_error_rad_per_trial"]) == 2
     assert summary["simulated"] is True
     assert not (tmp_path / "results/subjects/S01").exists()
+
+
+PAPER_STUDY = {
+    "study": {"subjects": ["S01", "S02"], "tasks": ["ok_gesture", "lift_water_bucket_20kg"]},
+    "sessions": {**SHORT_SESSIONS, "familiarisation_trials": 0, "assisted_trials": 3},
+    "train": {"in_all": False},  # the tiny upstream stands in for training
+}
+PAPER_TARGETS = [
+    f"results/{name}"
+    for name in (
+        "figures/fig5_cross_task.png",
+        "figures/fig7_cross_user.png",
+        "figures/fig6_tsne_tasks.png",
+        "figures/fig8_tsne_subjects.png",
+        "figures/metabolic_task5.pdf",
+        "tables/tsne_scores.csv",
+        "tables/table1_semg.tex",
+        "tables/paper_comparison.csv",
+    )
+]
+
+
+def test_the_paper_figures_and_tables_come_from_a_small_twin_study(tmp_path):
+    """Two subjects, tasks 1 and 5, three short trials each: the twin's sessions, its
+    physiology, a policy per trial, and every figure and table but the adaptation curves
+    (which need the evaluation); then the HTML report with the figures' captions."""
+    _tiny_upstream(tmp_path)
+    allowed = (*SUBJECT_RULES, "study_sessions", "study_physiology", *PAPER_RULES)
+    run(PAPER_TARGETS, config=PAPER_STUDY, workdir=tmp_path, allowed_rules=allowed)
+    results = tmp_path / "results"
+    for target in PAPER_TARGETS:
+        assert (tmp_path / target).stat().st_size > 0, target
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()  # MyoArm's warnings stay quiet
+    physiology = pd.read_csv(results / "subjects/physiology.csv")
+    assert len(physiology) == 2 * (1 + 2) * 4  # subjects x (task 1 right, task 5 both) x measures
+    brd = physiology[physiology["measure"] == "semg_BRD"]
+    assert brd["pairs"].eq(3).all() and brd["unassisted"].gt(0).all()
+    table = pd.read_csv(results / "tables/table1_semg.csv")
+    assert [(r.task_index, r.arm) for r in table.itertuples()] == [
+        (1, "right"),
+        (5, "right"),
+        (5, "left"),
+    ]
+    assert table["n"].eq(2).all() and table["paper_reduction_pct"].tolist() == [
+        55.53,
+        20.45,
+        34.92,
+    ]
+    comparison = pd.read_csv(results / "tables/paper_comparison.csv")
+    assert {"quantity", "paper", "project"} <= set(comparison.columns)
+    assert -29.31 in comparison["paper"].tolist()
+    scores = pd.read_csv(results / "tables/tsne_scores.csv")
+    assert scores["samples"].tolist() == [12, 6, 6]  # right arm: 2 subjects x 2 tasks x 3
+    policies = np.load(results / "subjects/S01/lift_water_bucket_20kg/policies/left.npz")
+    assert policies["parameter_change"].shape[0] == 3
+    # The report: an HTML file holding the paper's figures with their captions.
+    page = report(
+        tmp_path / "report.html",
+        PAPER_TARGETS,
+        config=PAPER_STUDY,
+        workdir=tmp_path,
+        allowed_rules=allowed,
+    )
+    html = page.read_text()
+    assert "fig5_cross_task.png" in html and "fig8_tsne_subjects.png" in html
+    assert "Paper fig. 5, simulated (digital twin)" in html  # its caption
 
 
 def test_real_recordings_are_decoded_instead_of_running_the_twin(tmp_path):

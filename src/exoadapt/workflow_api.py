@@ -124,6 +124,29 @@ def run(
         )
 
 
+def report(
+    path: Path,
+    targets: Iterable[str] = ("all",),
+    config: Mapping[str, Any] | None = None,
+    configfiles: Iterable[Path] = (),
+    workdir: Path | None = None,
+    allowed_rules: Iterable[str] = (),
+) -> Path:
+    """Snakemake's HTML report of ``targets`` already built (``snakemake --report``):
+    ``path`` ends in .html (one self-contained page) or .zip (with the result files).
+    ``allowed_rules`` as for ``dry_run``: the rules whose outputs the report may hold."""
+    from snakemake.report.html_reporter import ReportSettings
+
+    types = _settings()
+    with _api(dryrun=False, quiet=True) as api:
+        workflow_api = _workflow(api, 1, config, configfiles, workdir)
+        dag_api = workflow_api.dag(
+            types.DAGSettings(targets=frozenset(targets), allowed_rules=frozenset(allowed_rules))
+        )
+        dag_api.create_report(reporter="html", report_settings=ReportSettings(path=Path(path)))
+    return Path(path)
+
+
 def lint(snakefile: Path = SNAKEFILE) -> dict[str, list[dict[str, Any]]]:
     """Snakemake's lints of a workflow, as its JSON structure (snakefiles, rules).
 

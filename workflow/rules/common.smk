@@ -60,6 +60,13 @@ def subject_outputs(subject, sessions=True):
     outputs = [f"results/subjects/{subject}/profile.json"]
     if sessions:
         outputs += [f"results/subjects/{subject}/{task}/summary.json" for task in STUDY.task_ids]
+        # A policy per scored trial; the twin's sEMG and metabolic power (sessions.smk).
+        outputs += [f"results/subjects/{subject}/{task}/policies" for task in STUDY.task_ids]
+        outputs += [
+            f"results/subjects/{subject}/{task}/physiology"
+            for task in STUDY.task_ids
+            if (subject, task) in PHYSIOLOGY_UNITS
+        ]
     return outputs
 
 

@@ -28,6 +28,7 @@ SESSION_WILDCARDS = {
     "task": "|".join(STUDY.task_ids),
 }
 DEVICE_FILE = str(HARDWARE.device_file)
+PHYSIOLOGY_TABLE = "results/subjects/physiology.csv"
 RECORDED_ROOT = REPO / config["hardware"]["recorded"]
 RECORDED = {
     (subject, task): folder
@@ -35,6 +36,14 @@ RECORDED = {
     for task in STUDY.task_ids
     if (folder := recorded_folder(RECORDED_ROOT, subject, task)) is not None
 }
+
+# Units with the twin's physiology: simulated sessions, not decoded from recordings.
+PHYSIOLOGY_UNITS = [
+    (subject, task)
+    for subject in STUDY.subject_ids
+    for task in STUDY.task_ids
+    if HARDWARE.simulated and (subject, task) not in RECORDED
+]
 
 
 # The unit's folder of real recordings, or None (the twin or the rig runs it), and the
@@ -162,6 +171,63 @@ rule subject_summary:
     threads: 1
     script:
         "../scripts/subject_summary.py"
+
+
+# One adapted policy per scored trial, on the motion measured in it: the t-SNE figures'
+# samples (workflow/rules/analysis.smk).
+rule subject_policies:
+    input:
+        trials=f"{SUBJECT_ROOT}/trials",
+        model=META_TRAIN_OUTPUTS["model"],
+        manifest=f"{DATASET_ROOT}/manifest.json",
+        profile="results/subjects/{subject}/profile.json",
+        tasks=TASKS_FILE,
+        cohort=COHORT_FILE,
+    output:
+        directory(f"{SUBJECT_ROOT}/policies"),
+    wildcard_constraints:
+        **SESSION_WILDCARDS,
+    params:
+        **SESSION_PARAMS,
+    log:
+        "results/logs/subjects/{subject}/{task}/policies.log",
+    threads: 1
+    script:
+        "../scripts/subject_policies.py"
+
+
+# The twin's sEMG and metabolic power (exoadapt.subjects.physiology): needs the human's
+# torque of each assisted trial and of its unassisted pair, so only simulated units.
+rule subject_physiology:
+    input:
+        trials=f"{SUBJECT_ROOT}/trials",
+        unassisted=f"{SUBJECT_ROOT}/unassisted",
+        profile="results/subjects/{subject}/profile.json",
+        tasks=TASKS_FILE,
+        cohort=COHORT_FILE,
+    output:
+        directory(f"{SUBJECT_ROOT}/physiology"),
+    wildcard_constraints:
+        **SESSION_WILDCARDS,
+    params:
+        **SESSION_PARAMS,
+    log:
+        "results/logs/subjects/{subject}/{task}/physiology.log",
+    threads: 1
+    script:
+        "../scripts/subject_physiology.py"
+
+
+rule study_physiology:
+    input:
+        [f"results/subjects/{subject}/{task}/physiology" for subject, task in PHYSIOLOGY_UNITS],
+    output:
+        PHYSIOLOGY_TABLE,
+    log:
+        "results/logs/subjects/study_physiology.log",
+    threads: 1
+    script:
+        "../scripts/study_physiology.py"
 
 
 rule study_sessions:

@@ -368,7 +368,7 @@ properties:
     properties:
       in_all: { type: boolean, default: true }
       trial_duration_s: { type: number, exclusiveMinimum: 1, default: 10.0 }
-      familiarisation_trials: { type: integer, minimum: 0, default: 2 }
+      familiarisation_trials: { type: integer, minimum: 0, default: 1 }
       assisted_trials: { type: integer, minimum: 1, default: 5 }
       rate_hz: { type: number, exclusiveMinimum: 0, maximum: 2000, default: 500 }
       kp: { type: number, minimum: 0, default: 20.0 }
@@ -403,3 +403,10 @@ properties:
     default: {}
     properties:
       dpi: { type: integer, minimum: 50, maximum: 600, default: 200 }
+      trajectory_subject: { type: [string, "null"], pattern: '^[A-Za-z0-9_-]+$', default: null }
+      cross_user_tasks:
+        type: array
+        items: { type: integer, minimum: 1, maximum: 5 }
+        minItems: 1
+        uniqueItems: true
+        default: [1, 2, 4]

@@ -24,8 +24,6 @@ def main(smk, log):
             arm,
             out / f"{arm}.pt",
             out / f"{arm}_features.npz",
-            out / f"{arm}_feature_samples.npz",
-            smk.params.policy_samples,
         )
         log.info("%s arm: %d steps on %d samples", arm, report["steps"], report["demo_samples"])
         reports.append(report)

@@ -135,9 +135,16 @@ def elbow_muscles() -> ElbowMuscles:
     import mujoco
     from myo_sim.build.compose import build_spec
 
-    with warnings.catch_warnings():  # myo-sim attaches its fragments with empty prefixes
-        warnings.simplefilter("ignore", UserWarning)
-        model = build_spec("myoarm_r").compile()
+    # myo-sim attaches its fragments with empty prefixes, which MuJoCo warns about, as a
+    # Python warning and in a MUJOCO_LOG.TXT it would leave in the working directory.
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: None)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            model = build_spec("myoarm_r").compile()
+    finally:
+        mujoco.set_mju_user_warning(previous)
     data = mujoco.MjData(model)
     joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, ELBOW_JOINT)
     dof, qpos_index = model.jnt_dofadr[joint], model.jnt_qposadr[joint]

@@ -6,14 +6,15 @@ features the t-SNE figures use.
 Policy features (DESIGN section 5, "t-SNE"): ``parameter_change``, the flattened change of
 every adapted parameter (adapted minus meta-learned, in ``named_parameters`` order), the
 main definition; and ``encoder_mean``, the task encoder's mean of q(z | demonstration).
-Beside the deployed policy, ``policy_samples`` more come from adapting on as many disjoint,
-equal parts of the demonstration: several policies per subject and task, so that the
-per-task t-SNE across subjects (the paper's figure 8) has groups to separate.
+For the t-SNE figures, each scored trial also gives a policy: the meta-learned model
+adapted the same way on the elbow motion measured in that trial (``trial_policies``), so
+that a subject has several policies per task, as the paper's five trials.
 """
 
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -50,21 +51,22 @@ def policy_features(meta: ModelFile, predictor: NetworkPredictor) -> dict[str, n
     }
 
 
-def policy_feature_samples(
+def trial_policies(
     meta: ModelFile,
     normalisation,
     rate_hz: float,
-    q: np.ndarray,
-    count: int,
+    motions: Sequence[tuple[np.ndarray, np.ndarray]],
 ) -> dict[str, np.ndarray]:
-    """Features of ``count`` policies, each adapted on one of ``count`` disjoint, equal,
-    consecutive parts of the demonstration ``q``: arrays (count, d)."""
-    if count < 1:
-        raise ValueError(f"policy samples must be at least 1, got {count}")
-    samples = [
-        policy_features(meta, NetworkPredictor(meta, normalisation, rate_hz, demonstration_q=part))
-        for part in np.array_split(np.asarray(q, dtype=np.float64), count)
-    ]
+    """Features of one policy per motion ``(t s, q rad)``, each resampled to ``rate_hz`` and
+    adapted on as the demonstration is: arrays (len(motions), d)."""
+    if not motions:
+        raise ValueError("no motions to adapt on")
+    samples = []
+    for t, q in motions:
+        grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate_hz)) + 1) / rate_hz
+        on_grid = np.interp(grid, t, q)
+        predictor = NetworkPredictor(meta, normalisation, rate_hz, demonstration_q=on_grid)
+        samples.append(policy_features(meta, predictor))
     return {key: np.stack([sample[key] for sample in samples]) for key in samples[0]}
 
 
@@ -75,11 +77,8 @@ def adapt_to_demonstration(
     arm: str,
     out_model: Path,
     out_features: Path,
-    out_samples: Path | None = None,
-    policy_samples: int = 0,
 ) -> dict:
-    """Adapt on one arm of the demonstration; write the adapted model and its features
-    (and, with ``policy_samples``, the features of that many policies adapted on parts)."""
+    """Adapt on one arm of the demonstration; write the adapted model and its features."""
     meta = read_model_file(model_path)
     normalisation, rate_hz = read_normalisation(dataset_dir)
     t, q = elbow_angles(demo_table, arm)
@@ -90,12 +89,6 @@ def adapt_to_demonstration(
     write_model_file(out_model, adapted_model_file(meta, predictor, demo_sha256))
     features = policy_features(meta, predictor)
     write_npz(out_features, features)  # reproducible bytes, never pickled
-    if policy_samples and out_samples is not None:
-        try:
-            samples = policy_feature_samples(meta, normalisation, rate_hz, q, policy_samples)
-        except ValueError as error:  # parts too short for the network's window
-            raise InputError(demo_table, f"{policy_samples} policy samples: {error}") from None
-        write_npz(out_samples, samples)
     return {
         "arm": arm,
         "demo_samples": len(q),

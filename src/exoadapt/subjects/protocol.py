@@ -33,7 +33,7 @@ class SessionProtocol:
     """How each subject's sessions run (config ``sessions``)."""
 
     trial_duration_s: float = 10.0  # each session's length (the performance is cut to it)
-    familiarisation_trials: int = 2
+    familiarisation_trials: int = 1
     assisted_trials: int = 5
     rate_hz: float = 500.0
     kp: float = 20.0  # N m/rad, the controller's stiffness about the reference
