@@ -34,7 +34,7 @@ from exoadapt.analysis.paper_tables import (
     semg_table,
 )
 from exoadapt.analysis.style import SIMULATED_NOTE
-from exoadapt.evaluation.report import LABELS
+from exoadapt.evaluation.report import LABELS, SUMMARY_COLUMNS
 
 TASKS = {
     1: "ok_gesture",
@@ -261,18 +261,7 @@ def errors_table() -> pd.DataFrame:
         ):
             rows.append((protocol, method, steps, 100, 5, 8, value, value - 0.1, value + 0.1))
         rows.append((protocol, "meta", 0, 50, 5, 8, 0.5, 0.4, 0.6))
-    columns = [
-        "protocol",
-        "method",
-        "steps",
-        "horizon_ms",
-        "units",
-        "trajectories",
-        "rmse_deg",
-        "ci_low_deg",
-        "ci_high_deg",
-    ]
-    return pd.DataFrame(rows, columns=columns)
+    return pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
 
 
 def test_the_adaptation_curves_have_a_log_panel_per_protocol_and_every_method():

@@ -205,15 +205,23 @@ def unit_result(tmp_path_factory, catalogue):
     task = catalogue.tasks["dumbbell_lift"]
     person = next(p for p in catalogue.cohort if p.id == "S01")
     unit = StudyUnit(person, task, {}, {}, seed=11)
-    protocol = SessionProtocol(familiarisation_trials=0, assisted_trials=2)
+    protocol = SessionProtocol(familiarisation_trials=1, assisted_trials=2)
     t = np.arange(0.0, 4.0, 0.001)
     for label in ("assisted_1", "assisted_2"):
         for condition, scale in (("trials", 0.6), ("unassisted", 1.0)):
             folder = root / condition / "right" / label
             folder.mkdir(parents=True)
             _human(t, scale).to_parquet(folder / "human.parquet")
+    for folder, scale in (
+        (root / "trials/right/familiarisation_1", 0.8),
+        (root / "demo/right", 1.1),
+    ):
+        folder.mkdir(parents=True)
+        _human(t, scale).to_parquet(folder / "human.parquet")
     out = root / "physiology"
-    summary = unit_physiology(unit, protocol, root / "trials", root / "unassisted", out)
+    summary = unit_physiology(
+        unit, protocol, root / "trials", root / "unassisted", out, demo_dir=root / "demo"
+    )
     return summary, out
 
 
@@ -226,6 +234,13 @@ def test_a_known_torque_reduction_is_recovered_as_sEMG_and_metabolic_change(unit
     assert measures["semg_BIC"]["reduction_pct"] == pytest.approx(40.0, abs=3.0)
     assert 0 < measures["metabolic_elbow_muscles"]["reduction_pct"] < 40.0
     assert measures["semg_BRD"]["pairs"] == 2
+    # The unpaired sessions: the unpowered demonstration and the familiarisation trial,
+    # whose torques (x1.1 and x0.8 of the unassisted) order their levels.
+    unpaired = {u["session"]: u for u in summary["per_arm"]["right"]["unpaired"]}
+    assert sorted(unpaired) == ["demo", "familiarisation_1"]
+    unassisted = measures["semg_BRD"]["unassisted"]
+    assert unpaired["demo"]["semg"]["BRD"] == pytest.approx(1.1 * unassisted, rel=0.05)
+    assert unpaired["familiarisation_1"]["semg"]["BRD"] == pytest.approx(0.8 * unassisted, rel=0.05)
     assert json.loads((out / "physiology.json").read_text())["per_arm"]["right"]["mvc_v"]
     table = pd.read_parquet(out / "right/assisted_1/assisted.parquet")
     assert {"t", "activation_BRD", "envelope_BRD_mvc", "metabolic_w"} <= set(table.columns)

@@ -200,6 +200,7 @@ rule subject_policies:
 # torque of each assisted trial and of its unassisted pair, so only simulated units.
 rule subject_physiology:
     input:
+        demo=f"{SUBJECT_ROOT}/demo",
         trials=f"{SUBJECT_ROOT}/trials",
         unassisted=f"{SUBJECT_ROOT}/unassisted",
         profile="results/subjects/{subject}/profile.json",

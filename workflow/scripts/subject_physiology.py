@@ -14,7 +14,12 @@ def main(smk, log):
     protocol = SessionProtocol.from_config(smk.params.protocol)
     log.info("%s %s: static optimisation on MyoArm, simulated sEMG", unit.person.id, unit.task.id)
     summary = unit_physiology(
-        unit, protocol, Path(smk.input.trials), Path(smk.input.unassisted), Path(smk.output[0])
+        unit,
+        protocol,
+        Path(smk.input.trials),
+        Path(smk.input.unassisted),
+        Path(smk.output[0]),
+        demo_dir=Path(smk.input.demo),
     )
     for arm, values in summary["per_arm"].items():
         measures = values["measures"]

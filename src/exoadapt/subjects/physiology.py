@@ -14,8 +14,10 @@ device, ``exoadapt.subjects.sessions``), the human's elbow torque along the reco
 * metabolic power of the elbow muscles (``exoadapt.physiology.energy``, Umberger 2003).
 
 Reduction per measure: ``100 (unassisted - assisted) / unassisted`` per pair, averaged.
-Written: ``physiology.json`` (levels per trial and their means), per trial and condition a
-100 Hz table of the activations, envelopes and metabolic power, and the raw BRD signal.
+The familiarisation trials and the unpowered demonstration get the same measures, unpaired.
+Written: ``physiology.json`` (levels per session, the pairs and their means), per session
+and condition a 100 Hz table of the activations, envelopes and metabolic power, and the
+raw BRD signal.
 """
 
 from __future__ import annotations
@@ -45,7 +47,6 @@ SETTLE_S = 0.5
 TABLE_RATE_HZ = 100.0
 METABOLIC = "metabolic_elbow_muscles"
 SUMMARY_FILE = "physiology.json"
-CONDITIONS = ("assisted", "unassisted")
 PHYSIOLOGY_COLUMNS = (
     "subject",
     "task",
@@ -151,60 +152,56 @@ def unit_physiology(
     unassisted_dir: Path,
     out: Path,
     electrode: Electrode | None = None,
+    demo_dir: Path | None = None,
 ) -> dict:
-    """Every scored trial of the unit against its unassisted pair; files under ``out``."""
+    """Every scored trial of the unit against its unassisted pair, and (unpaired) the
+    familiarisation trials and, with ``demo_dir``, the unpowered demonstration; files
+    under ``out``."""
     electrode = electrode or Electrode()
     muscles = elbow_muscles()
     subject, task = unit.person.id, unit.task.id
-    labels = [label for label, scored in protocol.trial_labels() if scored]
     per_arm = {}
     for arm in unit.arms:
         mvc = mvc_levels(electrode, unit.seed, subject, arm)
-        pairs = []
-        for label in labels:
-            results = {}
-            for condition, root in zip(CONDITIONS, (trials_dir, unassisted_dir), strict=True):
-                human = _read_human(root / arm / label / HUMAN_FILE)
-                result = condition_result(
-                    human,
-                    muscles,
-                    electrode,
-                    mvc,
-                    lambda name, c=condition, lab=label, side=arm: stream(
-                        unit.seed, subject, task, side, lab, c, name
-                    ),
-                )
-                folder = out / arm / label
-                folder.mkdir(parents=True, exist_ok=True)
-                result.table.to_parquet(folder / f"{condition}.parquet", index=False)
-                result.raw_brd.to_parquet(folder / f"{condition}_semg_brd.parquet", index=False)
-                results[condition] = result
-            assisted, unassisted = results["assisted"], results["unassisted"]
-            pairs.append(
-                {
-                    "trial": label,
-                    "semg": {
-                        name: {
-                            "assisted": assisted.semg_levels[name],
-                            "unassisted": unassisted.semg_levels[name],
-                            "reduction_pct": _reduction(
-                                assisted.semg_levels[name], unassisted.semg_levels[name]
-                            ),
-                        }
-                        for name in ELECTRODES
-                    },
-                    METABOLIC: {
-                        "assisted": assisted.metabolic_w,
-                        "unassisted": unassisted.metabolic_w,
-                        "reduction_pct": _reduction(assisted.metabolic_w, unassisted.metabolic_w),
-                    },
-                    "reserve_rms_nm": {
-                        "assisted": assisted.reserve_rms_nm,
-                        "unassisted": unassisted.reserve_rms_nm,
-                    },
-                }
+
+        def session(source: Path, label: str, condition: str, arm=arm, mvc=mvc):
+            return _session(
+                source / HUMAN_FILE,
+                out / arm / label,
+                condition,
+                muscles,
+                electrode,
+                mvc,
+                stream_of=lambda name: stream(
+                    unit.seed, subject, task, arm, label, condition, name
+                ),
             )
-        per_arm[arm] = {"mvc_v": mvc, "pairs": pairs, "measures": _means(pairs)}
+
+        pairs, unpaired = [], []
+        if demo_dir is not None:
+            unpaired.append(("demo", "unpowered", session(demo_dir / arm, "demo", "unpowered")))
+        for label, scored in protocol.trial_labels():
+            assisted = session(trials_dir / arm / label, label, "assisted")
+            if not scored:
+                unpaired.append((label, "assisted", assisted))
+                continue
+            unassisted = session(unassisted_dir / arm / label, label, "unassisted")
+            pairs.append(_pair(label, assisted, unassisted))
+        per_arm[arm] = {
+            "mvc_v": mvc,
+            "pairs": pairs,
+            "measures": _means(pairs),
+            "unpaired": [
+                {
+                    "session": label,
+                    "condition": condition,
+                    "semg": result.semg_levels,
+                    METABOLIC: result.metabolic_w,
+                    "reserve_rms_nm": result.reserve_rms_nm,
+                }
+                for label, condition, result in unpaired
+            ],
+        }
     summary = {
         "subject": subject,
         "task": task,
@@ -223,6 +220,43 @@ def unit_physiology(
     }
     atomic_write_json(out / SUMMARY_FILE, summary)
     return summary
+
+
+def _session(
+    human_file: Path,
+    folder: Path,
+    condition: str,
+    muscles: ElbowMuscles,
+    electrode: Electrode,
+    mvc: Mapping[str, float],
+    stream_of: Callable[[str], np.random.Generator],
+) -> ConditionResult:
+    """One session's physiology, its tables written to ``folder``."""
+    result = condition_result(_read_human(human_file), muscles, electrode, mvc, stream_of)
+    folder.mkdir(parents=True, exist_ok=True)
+    result.table.to_parquet(folder / f"{condition}.parquet", index=False)
+    result.raw_brd.to_parquet(folder / f"{condition}_semg_brd.parquet", index=False)
+    return result
+
+
+def _pair(label: str, assisted: ConditionResult, unassisted: ConditionResult) -> dict:
+    """One assisted trial against its unassisted pair, per measure."""
+
+    def measure(a: float, u: float) -> dict:
+        return {"assisted": a, "unassisted": u, "reduction_pct": _reduction(a, u)}
+
+    return {
+        "trial": label,
+        "semg": {
+            name: measure(assisted.semg_levels[name], unassisted.semg_levels[name])
+            for name in ELECTRODES
+        },
+        METABOLIC: measure(assisted.metabolic_w, unassisted.metabolic_w),
+        "reserve_rms_nm": {
+            "assisted": assisted.reserve_rms_nm,
+            "unassisted": unassisted.reserve_rms_nm,
+        },
+    }
 
 
 def _means(pairs: list[dict]) -> dict[str, dict]:
