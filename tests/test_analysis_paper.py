@@ -393,3 +393,17 @@ def test_the_comparison_puts_every_paper_number_beside_the_project(physiology):
     metabolic = by.loc["metabolic_change"]
     assert (metabolic["paper"], metabolic["project"]) == pytest.approx((-29.31, -20.0))
     assert "Umberger 2003" in metabolic["note"] and metabolic["task_index"] == 5
+
+
+def test_a_figure_of_recorded_sessions_is_not_labelled_simulated():
+    from exoadapt.analysis.paper_inputs import source_note
+
+    twin = task_trials(1)
+    t = np.linspace(0.0, 1.0, 20)
+    rig = TaskTrials(2, "label 2", "S01", "right", (TrialTrace("a", t, t, t, 0.0, recorded=True),))
+    assert source_note([twin]) == SIMULATED_NOTE
+    assert source_note([rig]) == "recorded sessions"
+    assert source_note([twin, rig]) == f"{SIMULATED_NOTE} and recorded sessions"
+    figure = cross_task_figure({2: rig}, note=source_note([rig]))
+    assert "recorded sessions" in figure.get_suptitle()
+    assert SIMULATED_NOTE not in figure.get_suptitle()

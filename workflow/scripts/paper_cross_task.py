@@ -4,7 +4,7 @@ of one subject's right arm (or the arm it used) on each task."""
 from pathlib import Path
 
 from exoadapt.analysis.paper_figures import cross_task_figure
-from exoadapt.analysis.paper_inputs import task_trials
+from exoadapt.analysis.paper_inputs import source_note, task_trials
 from exoadapt.analysis.style import save_figure
 from exoadapt.catalogue import read_catalogue
 from exoadapt.runtime import run_rule
@@ -21,7 +21,8 @@ def main(smk, log):
             folder, smk.params.subject, index, task.name, arm, smk.params.labels
         )
         log.info("task %d %s: RMS %.4f rad", index, task.id, trials[index].mean_rms_error_rad)
-    save_figure(cross_task_figure(trials), [smk.output.pdf, smk.output.png], smk.params.dpi)
+    figure = cross_task_figure(trials, note=source_note(list(trials.values())))
+    save_figure(figure, [smk.output.pdf, smk.output.png], smk.params.dpi)
 
 
 run_rule(snakemake, main)  # noqa: F821 (injected by Snakemake)

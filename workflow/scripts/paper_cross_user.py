@@ -7,7 +7,7 @@ from pathlib import Path
 import pandas as pd
 
 from exoadapt.analysis.paper_figures import cross_user_figure
-from exoadapt.analysis.paper_inputs import task_trials
+from exoadapt.analysis.paper_inputs import source_note, task_trials
 from exoadapt.analysis.style import save_figure
 from exoadapt.catalogue import read_catalogue
 from exoadapt.runtime import run_rule
@@ -32,7 +32,8 @@ def main(smk, log):
     )
     tasks = sorted(trials)
     log.info("tasks %s, %d subjects", tasks, len(smk.params.subjects))
-    figure = cross_user_figure(dict(trials), semg, tasks=tasks)
+    note = source_note([unit for units in trials.values() for unit in units])
+    figure = cross_user_figure(dict(trials), semg, tasks=tasks, note=note)
     save_figure(figure, [smk.output.pdf, smk.output.png], smk.params.dpi)
 
 

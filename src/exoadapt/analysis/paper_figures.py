@@ -64,7 +64,7 @@ def _rms_text(rad: float) -> str:
     return f"{rad:.4f} rad ({math.degrees(rad):.3f} deg)"
 
 
-def cross_task_figure(trials: Mapping[int, TaskTrials]) -> plt.Figure:
+def cross_task_figure(trials: Mapping[int, TaskTrials], note: str = SIMULATED_NOTE) -> plt.Figure:
     """Paper fig. 5: per task, desired vs actual elbow angle over the scored trials, one
     after another, with the tracking error below and its RMS in the panel."""
     chosen = [trials[index] for index in sorted(trials)]
@@ -127,7 +127,7 @@ def cross_task_figure(trials: Mapping[int, TaskTrials]) -> plt.Figure:
         first = chosen[0]
         figure.suptitle(
             f"Desired vs actual elbow angle across tasks, {first.subject} {first.arm} arm, "
-            f"{SIMULATED_NOTE}; error = actual - desired",
+            f"{note}; error = actual - desired",
             fontsize=9,
         )
     return figure
@@ -144,6 +144,7 @@ def cross_user_figure(
     tasks: Sequence[int] = (1, 2, 4),
     trial: int = 0,
     arm: str = "right",
+    note: str = SIMULATED_NOTE,
 ) -> plt.Figure:
     """Paper fig. 7: per task, desired vs actual for each subject (trial ``trial`` of each),
     with the range over subjects of their mean RMS error over the trials given; below, each
@@ -226,7 +227,7 @@ def cross_user_figure(
         )
         figure.suptitle(
             f"Across users, {arm} arm, trial {trial + 1} of each: tracking (top), "
-            f"brachioradialis sEMG reduction (bottom)\n{SIMULATED_NOTE}",
+            f"brachioradialis sEMG reduction (bottom)\n{note}",
             fontsize=9,
         )
     return figure

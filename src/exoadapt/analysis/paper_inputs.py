@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from exoadapt.analysis.style import SIMULATED_NOTE
 from exoadapt.control.runner import SessionPaths
 from exoadapt.control.telemetry import read_telemetry
 from exoadapt.errors import InputError
@@ -29,6 +30,7 @@ class TrialTrace:
     q_reference_rad: np.ndarray
     q_rad: np.ndarray
     rms_error_rad: float
+    recorded: bool = False  # decoded from a real rig's recording, not the twin's
 
     def __post_init__(self) -> None:
         shapes = {np.shape(self.t_s), np.shape(self.q_reference_rad), np.shape(self.q_rad)}
@@ -64,11 +66,13 @@ def trace_from_telemetry(label: str, telemetry: pd.DataFrame) -> TrialTrace:
     )
 
 
-def _trace(label: str, t: np.ndarray, reference: np.ndarray, q: np.ndarray) -> TrialTrace:
+def _trace(
+    label: str, t: np.ndarray, reference: np.ndarray, q: np.ndarray, recorded: bool = False
+) -> TrialTrace:
     if t.size < 2:
         raise ValueError(f"trial {label} never tracked a reference")
     error = reference - q
-    return TrialTrace(label, t, reference, q, float(np.sqrt(np.mean(error**2))))
+    return TrialTrace(label, t, reference, q, float(np.sqrt(np.mean(error**2))), recorded)
 
 
 def trial_trace(folder: Path, label: str) -> TrialTrace:
@@ -84,6 +88,7 @@ def trial_trace(folder: Path, label: str) -> TrialTrace:
                 t - t[0] if t.size else t,
                 tracking["command_position"].to_numpy(float),
                 tracking["q"].to_numpy(float),
+                recorded=True,
             )
         return trace_from_telemetry(label, read_telemetry(SessionPaths(folder).telemetry))
     except ValueError as error:
@@ -106,6 +111,14 @@ def task_trials(
         arm=arm,
         trials=tuple(trial_trace(trials_dir / arm / label, label) for label in labels),
     )
+
+
+def source_note(traces: Sequence[TaskTrials]) -> str:
+    """What a figure of these trials shows: the twin's sessions, a rig's, or both."""
+    recorded = {trace.recorded for task in traces for trace in task.trials}
+    if recorded == {True}:
+        return "recorded sessions"
+    return SIMULATED_NOTE if recorded == {False} else f"{SIMULATED_NOTE} and recorded sessions"
 
 
 @dataclass(frozen=True)

@@ -103,7 +103,7 @@ def condition_result(
     muscles: ElbowMuscles,
     electrode: Electrode,
     mvc: Mapping[str, float],
-    rng_of: Callable[[str], np.random.Generator],
+    stream_of: Callable[[str], np.random.Generator],
 ) -> ConditionResult:
     """sEMG and metabolic power of one recorded motion (``human.parquet`` columns)."""
     t = human["t"].to_numpy(float)
@@ -123,7 +123,7 @@ def condition_result(
     for name, heads in ELECTRODES.items():
         a = electrode_activation(muscles, activations.activation, heads)
         _, a_fast = resample(t, a, electrode.rate_hz)
-        raw = raw_semg(a_fast, speed, electrode, rng_of(name))
+        raw = raw_semg(a_fast, speed, electrode, stream_of(name))
         envelope = emg.normalise_to_mvc(emg.process(raw, electrode.rate_hz), mvc[name])
         levels[name] = emg.envelope_mean(envelope[grid_settled])
         table[f"activation_{name}"] = np.interp(table_t, t, a)
