@@ -127,6 +127,7 @@ hardware:
   firmware: null                # null: hardware/ak60_6.yaml's
   device_file: hardware/ak60_6.yaml
   recorded: sessions            # the folder of real recordings (absent: none)
+  emg_channel: BRD              # the brachioradialis channel's label in recorded sEMG files
 
 # The paper's figures and tables (workflow/rules/analysis.smk, results/figures/,
 # results/tables/); the twin's sEMG and metabolic power (exoadapt.subjects.physiology).

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import filecmp
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -293,10 +294,18 @@ def test_real_recordings_are_decoded_instead_of_running_the_twin(tmp_path):
         made = run_session(request)
         assert made["stop_reason"] == "end_of_session", (label, made["stop_message"])
         (out / "can.log").rename(recorded / f"{label}.log")
+    # The lab's sEMG beside them: the shipped box-lift biceps channel for every session.
+    emg_folder = tmp_path / "rig" / "S04" / "ok_gesture" / "emg" / "right"
+    emg_folder.mkdir(parents=True)
+    for session in ("mvc", "assisted_1", "assisted_2", "unassisted_1", "unassisted_2"):
+        shutil.copy(
+            REPO_ROOT / "resources/emg_mocap_pyomeca_boxlift/analogs.csv",
+            emg_folder / f"{session}.csv",
+        )
     config = {
         "study": {"subjects": ["S04"], "tasks": ["ok_gesture"]},
         "sessions": SHORT_SESSIONS,
-        "hardware": {"recorded": str(tmp_path / "rig")},
+        "hardware": {"recorded": str(tmp_path / "rig"), "emg_channel": "EMG4"},
     }
     planned = rules_of(
         dry_run(["subject_S04"], config=config, workdir=tmp_path, allowed_rules=SUBJECT_RULES)
@@ -314,6 +323,11 @@ def test_real_recordings_are_decoded_instead_of_running_the_twin(tmp_path):
     demo = pd.read_parquet(unit / "demo/elbow.parquet")
     assert abs(demo["elbow_right_rad"].iloc[50] - q[50]) < 0.05  # the arm moved as replayed
     assert (unit / "adapted/right.pt").is_file()
+    # The recorded sEMG through the same pipeline: the same signal in both conditions.
+    physiology = json.loads((unit / "physiology/physiology.json").read_text())
+    assert physiology["simulated"] is False
+    assert physiology["per_arm"]["right"]["measures"]["semg_BRD"]["reduction_pct"] == 0.0
+    assert (unit / "policies/right.npz").is_file()  # a policy per recorded trial
     # A recording missing from the folder is named as missing input.
     (recorded / "assisted_2.log").unlink()
     with pytest.raises(Exception, match="assisted_2"):

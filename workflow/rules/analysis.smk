@@ -46,7 +46,7 @@ if (
         "results/tables/tsne_scores.csv",
     ]
 # Task 5's metabolic power comes from the twin's muscles (a real study has respirometry).
-if any(CATALOGUE.tasks[task].evaluation.index == 5 for _, task in PHYSIOLOGY_UNITS):
+if any(CATALOGUE.tasks[task].evaluation.index == 5 for _, task in TWIN_UNITS):
     PAPER_OUTPUTS += ["results/figures/metabolic_task5.pdf", "results/figures/metabolic_task5.png"]
 if config["train"]["in_all"]:
     PAPER_OUTPUTS += [

@@ -8,6 +8,7 @@
 
 from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol
 from exoadapt.subjects.recorded import recorded_folder, unit_recordings
+from exoadapt.subjects.recorded_physiology import emg_files, has_emg
 
 try:
     SESSION_PROTOCOL = SessionProtocol.from_config(config["sessions"])
@@ -37,12 +38,18 @@ RECORDED = {
     if (folder := recorded_folder(RECORDED_ROOT, subject, task)) is not None
 }
 
-# Units with the twin's physiology: simulated sessions, not decoded from recordings.
-PHYSIOLOGY_UNITS = [
+# Units with physiology: the twin's sessions (sEMG and metabolic power from its muscles),
+# and recorded units with sEMG files.
+TWIN_UNITS = [
     (subject, task)
     for subject in STUDY.subject_ids
     for task in STUDY.task_ids
     if HARDWARE.simulated and (subject, task) not in RECORDED
+]
+PHYSIOLOGY_UNITS = TWIN_UNITS + [
+    (subject, task)
+    for (subject, task), folder in RECORDED.items()
+    if has_emg(folder, CATALOGUE.tasks[task].sides)
 ]
 
 
@@ -51,6 +58,7 @@ PHYSIOLOGY_UNITS = [
 RECORDED_UNIT = lambda w: RECORDED.get((w.subject, w.task))
 RECORDINGS = lambda w, labels: unit_recordings(RECORDED_UNIT(w), CATALOGUE.tasks[w.task].sides, labels)
 TRIAL_LABELS = [label for label, _ in SESSION_PROTOCOL.trial_labels()]
+SCORED_LABELS = [label for label, scored in SESSION_PROTOCOL.trial_labels() if scored]
 
 SESSION_PARAMS = {
     "protocol": dict(config["sessions"]),
@@ -196,13 +204,21 @@ rule subject_policies:
         "../scripts/subject_policies.py"
 
 
-# The twin's sEMG and metabolic power (exoadapt.subjects.physiology): needs the human's
-# torque of each assisted trial and of its unassisted pair, so only simulated units.
+# sEMG and metabolic power (exoadapt.subjects.physiology): the twin's from the human's
+# torque of every session; a recorded unit's from its sEMG files, when it has them
+# (exoadapt.subjects.recorded_physiology).
 rule subject_physiology:
     input:
-        demo=f"{SUBJECT_ROOT}/demo",
-        trials=f"{SUBJECT_ROOT}/trials",
-        unassisted=f"{SUBJECT_ROOT}/unassisted",
+        demo=lambda w: [] if RECORDED_UNIT(w) else [f"results/subjects/{w.subject}/{w.task}/demo"],
+        trials=lambda w: [] if RECORDED_UNIT(w) else [f"results/subjects/{w.subject}/{w.task}/trials"],
+        unassisted=lambda w: (
+            [] if RECORDED_UNIT(w) else [f"results/subjects/{w.subject}/{w.task}/unassisted"]
+        ),
+        emg=lambda w: (
+            emg_files(RECORDED_UNIT(w), CATALOGUE.tasks[w.task].sides, SCORED_LABELS)
+            if RECORDED_UNIT(w)
+            else []
+        ),
         profile="results/subjects/{subject}/profile.json",
         tasks=TASKS_FILE,
         cohort=COHORT_FILE,
@@ -212,6 +228,8 @@ rule subject_physiology:
         **SESSION_WILDCARDS,
     params:
         **SESSION_PARAMS,
+        recorded=lambda w: str(RECORDED_UNIT(w) or ""),
+        emg_channel=config["hardware"]["emg_channel"],
     log:
         "results/logs/subjects/{subject}/{task}/physiology.log",
     threads: 1

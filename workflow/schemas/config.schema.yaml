@@ -397,6 +397,11 @@ properties:
         type: string
         default: sessions
         description: folder of real recordings {subject}/{task}/{arm}/{session}.log|blf|asc
+      emg_channel:
+        type: string
+        minLength: 1
+        default: BRD
+        description: the brachioradialis channel's label in recorded sEMG files (emg/{arm}/)
   figures:
     type: object
     additionalProperties: false

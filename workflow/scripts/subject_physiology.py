@@ -1,10 +1,12 @@
-"""Rule subject_physiology: the twin's sEMG and metabolic power, assisted vs unassisted."""
+"""Rule subject_physiology: sEMG (and, for the twin, metabolic power), each assisted trial
+against its unassisted pair; the twin's from its muscles, a recorded unit's from its files."""
 
 from pathlib import Path
 
 from exoadapt.runtime import run_rule
 from exoadapt.subjects.physiology import unit_physiology
 from exoadapt.subjects.protocol import SessionProtocol, read_unit
+from exoadapt.subjects.recorded_physiology import recorded_semg
 
 
 def main(smk, log):
@@ -12,24 +14,43 @@ def main(smk, log):
         smk.input.profile, smk.input.tasks, smk.input.cohort, smk.wildcards.task, smk.params.seed
     )
     protocol = SessionProtocol.from_config(smk.params.protocol)
-    log.info("%s %s: static optimisation on MyoArm, simulated sEMG", unit.person.id, unit.task.id)
-    summary = unit_physiology(
-        unit,
-        protocol,
-        Path(smk.input.trials),
-        Path(smk.input.unassisted),
-        Path(smk.output[0]),
-        demo_dir=Path(smk.input.demo),
-    )
-    for arm, values in summary["per_arm"].items():
-        measures = values["measures"]
+    out = Path(smk.output[0])
+    if smk.params.recorded:
         log.info(
-            "%s arm: BRD sEMG reduction %.1f %%, elbow-muscle metabolic power %.1f -> %.1f W",
-            arm,
-            measures["semg_BRD"]["reduction_pct"],
-            measures["metabolic_elbow_muscles"]["unassisted"],
-            measures["metabolic_elbow_muscles"]["assisted"],
+            "%s %s: recorded sEMG, channel %s", unit.person.id, unit.task.id, smk.params.emg_channel
         )
+        summary = recorded_semg(
+            Path(smk.params.recorded),
+            unit.person.id,
+            unit.task.id,
+            unit.task.evaluation.index if unit.task.evaluation else None,
+            unit.arms,
+            [label for label, scored in protocol.trial_labels() if scored],
+            smk.params.emg_channel,
+            out,
+        )
+    else:
+        log.info(
+            "%s %s: static optimisation on MyoArm, simulated sEMG", unit.person.id, unit.task.id
+        )
+        summary = unit_physiology(
+            unit,
+            protocol,
+            Path(smk.input.trials[0]),
+            Path(smk.input.unassisted[0]),
+            out,
+            demo_dir=Path(smk.input.demo[0]),
+        )
+    for arm, values in summary["per_arm"].items():
+        for measure, value in values["measures"].items():
+            log.info(
+                "%s arm, %s: %.4g -> %.4g (reduction %.1f %%)",
+                arm,
+                measure,
+                value["unassisted"],
+                value["assisted"],
+                value["reduction_pct"],
+            )
 
 
 run_rule(snakemake, main)  # noqa: F821 (injected by Snakemake)

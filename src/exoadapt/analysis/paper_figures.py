@@ -36,8 +36,7 @@ from exoadapt.analysis.paper_tables import (
 )
 from exoadapt.analysis.style import SIMULATED_NOTE, STYLE
 from exoadapt.evaluation.report import LABELS as METHOD_LABELS
-from exoadapt.evaluation.run import ADAPTED_METHODS, METHODS
-from exoadapt.evaluation.settings import EVALUATION_PROTOCOLS
+from exoadapt.evaluation.settings import ADAPTED_METHODS, EVALUATION_PROTOCOLS, METHODS
 
 # Colour-blind-safe Dark2 for the five study tasks; tab10 for subjects, so neither is
 # mistaken for the other when a figure shows both.

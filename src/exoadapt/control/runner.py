@@ -36,7 +36,6 @@ from exoadapt.control.controller import LoadModel, PDGains, Predictor, ReplayPre
 from exoadapt.control.device import DEVICE_FILE, Device, read_device
 from exoadapt.control.driver import MotorDriver
 from exoadapt.control.emulator import MotorEmulator
-from exoadapt.control.prediction import NetworkPredictor
 from exoadapt.control.safety import EStop, SafetyMonitor
 from exoadapt.control.session import (
     ControlLoop,
@@ -143,6 +142,8 @@ def request_predictor(request: SessionRequest) -> tuple[Predictor | None, float]
     demo = None
     if request.demo is not None:
         t, demo = elbow_angles(request.demo, request.arm)
+    from exoadapt.control.prediction import NetworkPredictor  # torch: only a model needs it
+
     predictor = NetworkPredictor.from_files(
         request.model, request.dataset, demo, horizon_steps=request.horizon_steps
     )

@@ -20,8 +20,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from exoadapt.evaluation.run import ADAPTED_METHODS, METHODS
-from exoadapt.evaluation.settings import EVALUATION_PROTOCOLS, EvaluationSettings
+from exoadapt.evaluation.settings import (
+    ADAPTED_METHODS,
+    EVALUATION_PROTOCOLS,
+    METHODS,
+    EvaluationSettings,
+)
 from exoadapt.evaluation.statistics import mean_interval, unit_means
 
 SUMMARY_COLUMNS = (

@@ -43,8 +43,6 @@ from exoadapt.evaluation.settings import EvaluationSettings
 
 log = logging.getLogger(__name__)
 
-ADAPTED_METHODS = ("meta", "pretrain_finetune")
-METHODS = (*ADAPTED_METHODS, "scratch", "promp", "zero_order_hold", "constant_velocity")
 PER_TRAJECTORY_COLUMNS = (
     "trajectory",
     "unit",

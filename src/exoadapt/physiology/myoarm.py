@@ -38,9 +38,9 @@ ELBOW_JOINT = "elbow_flexion_r"
 # Primary elbow flexors, then extensors (moment arms in MyoArm: BRD 14-89 mm, the
 # largest of the flexors; the triceps heads 11-23 mm).
 ELBOW_MUSCLES = ("BRD", "BIClong", "BICshort", "BRA", "PT", "TRIlong", "TRIlat", "TRImed", "ANC")
-ANGLE_POINTS = 116  # 0 .. 2.27 rad in ~0.02 rad steps
+ANGLE_POINTS = 58  # 0 .. 2.27 rad in 0.04 rad steps
 VELOCITY_LIMIT_RAD_S = 8.0  # beyond the fastest elbow motion of the study's tasks
-VELOCITY_POINTS = 33
+VELOCITY_POINTS = 17  # 1 rad/s steps
 BISECTION_STEPS = 60
 
 

@@ -11,13 +11,18 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from exoadapt.errors import InputError
 from exoadapt.io import atomic_path, load_npz_arrays, write_npz
-from exoadapt.retarget.pipeline import SIDES, Retargeted
+
+if TYPE_CHECKING:  # the retargeting pipeline (MuJoCo, IK) is heavy to import for a reader
+    from exoadapt.retarget.pipeline import Retargeted
+
+SIDES = ("right", "left")  # the arms, in the elbow table's column order
 
 TABLE_COLUMNS = (
     "t",

@@ -39,6 +39,7 @@ from exoadapt.motion.skeleton import (
     straighten_arms,
 )
 from exoadapt.motion.synthetic import person_skeleton
+from exoadapt.retarget.contract import SIDES
 from exoadapt.retarget.directions import retarget
 from exoadapt.retarget.ik import (
     IKResult,
@@ -60,7 +61,6 @@ from exoadapt.retarget.model import (
 from exoadapt.smoothing import noise_sigma, sure_savgol
 from exoadapt.timeseries import runs
 
-SIDES = ("right", "left")
 DEFAULT_BODY_MASS_KG = 70.0  # for recordings of unknown people: only the model's inertia uses it
 
 

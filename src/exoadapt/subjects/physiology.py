@@ -141,7 +141,8 @@ def condition_result(
     )
 
 
-def _reduction(assisted: float, unassisted: float) -> float:
+def reduction_pct(assisted: float, unassisted: float) -> float:
+    """``100 (unassisted - assisted) / unassisted``: positive when assistance lowered it."""
     return 100.0 * (unassisted - assisted) / unassisted if unassisted > 0 else float("nan")
 
 
@@ -190,7 +191,7 @@ def unit_physiology(
         per_arm[arm] = {
             "mvc_v": mvc,
             "pairs": pairs,
-            "measures": _means(pairs),
+            "measures": measure_means(pairs),
             "unpaired": [
                 {
                     "session": label,
@@ -243,7 +244,7 @@ def _pair(label: str, assisted: ConditionResult, unassisted: ConditionResult) ->
     """One assisted trial against its unassisted pair, per measure."""
 
     def measure(a: float, u: float) -> dict:
-        return {"assisted": a, "unassisted": u, "reduction_pct": _reduction(a, u)}
+        return {"assisted": a, "unassisted": u, "reduction_pct": reduction_pct(a, u)}
 
     return {
         "trial": label,
@@ -259,7 +260,9 @@ def _pair(label: str, assisted: ConditionResult, unassisted: ConditionResult) ->
     }
 
 
-def _means(pairs: list[dict]) -> dict[str, dict]:
+def measure_means(
+    pairs: list[dict], electrodes: Iterable[str] = tuple(ELECTRODES), metabolic: bool = True
+) -> dict[str, dict]:
     """Per measure: mean levels over the pairs and the mean of the per-pair reductions."""
 
     def of(select) -> dict:
@@ -269,8 +272,9 @@ def _means(pairs: list[dict]) -> dict[str, dict]:
             for key in ("assisted", "unassisted", "reduction_pct")
         } | {"pairs": len(values)}
 
-    measures = {f"semg_{name}": of(lambda pair, n=name: pair["semg"][n]) for name in ELECTRODES}
-    measures[METABOLIC] = of(lambda pair: pair[METABOLIC])
+    measures = {f"semg_{name}": of(lambda pair, n=name: pair["semg"][n]) for name in electrodes}
+    if metabolic:
+        measures[METABOLIC] = of(lambda pair: pair[METABOLIC])
     return measures
 
 

@@ -3,8 +3,8 @@
 Place a subject's recordings for a task under ``<hardware.recorded>/{subject}/{task}/``
 (default ``sessions/``), one CAN traffic file per arm and session, named as the study's
 sessions: ``{arm}/demo.log``, ``{arm}/familiarisation_1.log`` .., ``{arm}/assisted_1.log``
-.. (candump ``.log``, Vector ``.blf`` or ``.asc``). sEMG (CSV or C3D) and COSMED exports
-for the same sessions go beside them, under ``emg/`` and ``metabolic/``, for the analysis.
+.. (candump ``.log``, Vector ``.blf`` or ``.asc``). The sessions' sEMG (CSV or C3D) goes
+beside them under ``emg/{arm}/`` (``exoadapt.subjects.recorded_physiology``).
 When such a folder exists, the workflow decodes these files (``exoadapt.control.recorded``)
 instead of running the twin: the demonstration becomes the elbow table the adaptation
 reads, and each trial a table of the motor's replies with the command in force, whose
