@@ -325,8 +325,9 @@ def test_table_1_in_latex_shows_mean_and_half_width_and_dashes_where_none(physio
     table = semg_table(physiology)
     latex = semg_latex(table, task_labels={1: "OK gesture"})
     half = (table["ci_high_pct"].iloc[0] - table["ci_low_pct"].iloc[0]) / 2
-    assert f"1: OK gesture & right & 3 & 43.33 ± {half:.2f}" in latex
-    assert r"2: carry\_water\_pack\_6kg & left & 1 & 25.00 & – & 35.77 \\" in latex
+    # Plain LaTeX: the plus-minus and the dash of an empty cell written as commands.
+    assert f"1: OK gesture & right & 3 & 43.33 $\\pm$ {half:.2f}" in latex
+    assert r"2: carry\_water\_pack\_6kg & left & 1 & 25.00 & -- & 35.77 \\" in latex
     assert r"\begin{tabular}{llrrrr}" in latex
 
 

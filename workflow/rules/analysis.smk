@@ -162,7 +162,8 @@ rule paper_tables:
         study=STUDY_SESSION_OUTPUTS["table"],
         per_task=STUDY_SESSION_OUTPUTS["per_task"],
         physiology=PHYSIOLOGY_TABLE if PHYSIOLOGY_UNITS else [],
-        evaluation=EVALUATION_OUTPUTS["summary"] if config["train"]["in_all"] else [],
+        tasks=TASKS_FILE,
+        cohort=COHORT_FILE,
     output:
         semg_csv=report(
             "results/tables/table1_semg.csv", caption="../report/table1_semg.rst", category="Paper"

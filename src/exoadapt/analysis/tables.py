@@ -22,6 +22,10 @@ _LATEX_SPECIAL = {
     "}": r"\}",
     "~": r"\textasciitilde{}",
     "^": r"\textasciicircum{}",
+    # Text the tables write that plain LaTeX (without a Unicode font set-up) lacks.
+    "±": r"$\pm$",
+    "–": "--",
+    "°": r"$^\circ$",
 }
 
 CATEGORY_LABELS = {"gesture": "gesture", "tai_chi": "Tai Chi", "object_handling": "object handling"}
