@@ -33,16 +33,22 @@ def recorded_folder(root: Path, subject: str, task: str) -> Path | None:
     return folder if folder.is_dir() else None
 
 
-def recording(folder: Path, arm: str, label: str) -> Path:
-    """The one recording of session ``label`` of ``arm`` in ``folder``."""
-    found = [folder / arm / f"{label}{suffix}" for suffix in RECORDING_SUFFIXES]
+def one_file(folder: Path, stem: str, suffixes: tuple[str, ...], what: str) -> Path:
+    """The one file ``folder/stem<suffix>`` among ``suffixes``: none or several is an
+    InputError naming the folder and the names it looked for."""
+    found = [folder / f"{stem}{suffix}" for suffix in suffixes]
     found = [path for path in found if path.is_file()]
     if not found:
-        names = " or ".join(f"{arm}/{label}{s}" for s in RECORDING_SUFFIXES)
-        raise InputError(folder, f"no recording of this session: expected {names}")
+        names = " or ".join(f"{stem}{s}" for s in suffixes)
+        raise InputError(folder, f"no {what} of this session: expected {names}")
     if len(found) > 1:
-        raise InputError(folder, f"several recordings of one session: {[p.name for p in found]}")
+        raise InputError(folder, f"several {what}s of one session: {[p.name for p in found]}")
     return found[0]
+
+
+def recording(folder: Path, arm: str, label: str) -> Path:
+    """The one recording of session ``label`` of ``arm`` in ``folder``."""
+    return one_file(folder, f"{arm}/{label}", RECORDING_SUFFIXES, "recording")
 
 
 def import_session(path: Path, device: Device, out: Path) -> pd.DataFrame:

@@ -25,6 +25,7 @@ from exoadapt.errors import InputError
 from exoadapt.io import atomic_write_json
 from exoadapt.physiology import emg
 from exoadapt.subjects.physiology import SETTLE_S, SUMMARY_FILE, measure_means, reduction_pct
+from exoadapt.subjects.recorded import one_file
 
 EMG_FOLDER = "emg"
 EMG_SUFFIXES = (".csv", ".c3d")
@@ -33,14 +34,7 @@ MVC_SESSION = "mvc"
 
 def emg_file(folder: Path, arm: str, session: str) -> Path:
     """The one sEMG file of ``session`` of ``arm`` in a unit's recorded ``folder``."""
-    found = [folder / EMG_FOLDER / arm / f"{session}{s}" for s in EMG_SUFFIXES]
-    found = [path for path in found if path.is_file()]
-    if not found:
-        names = " or ".join(f"{EMG_FOLDER}/{arm}/{session}{s}" for s in EMG_SUFFIXES)
-        raise InputError(folder, f"no sEMG recording of this session: expected {names}")
-    if len(found) > 1:
-        raise InputError(folder, f"several sEMG recordings of one session: {found}")
-    return found[0]
+    return one_file(folder, f"{EMG_FOLDER}/{arm}/{session}", EMG_SUFFIXES, "sEMG recording")
 
 
 def has_emg(folder: Path | None, arms: Sequence[str]) -> bool:
