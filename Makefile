@@ -19,7 +19,7 @@ export PYTHONHASHSEED = 0
 MAIN_STAMP := $(VENV)/.exoadapt-setup
 POSE_STAMP := $(POSE_VENV)/.exoadapt-setup
 
-.PHONY: help setup run test bench lint report mlflow-ui lock clean
+.PHONY: help setup run test test-slurm bench lint report mlflow-ui lock clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -39,6 +39,11 @@ test: setup  ## set up, then run the test suite (no tests collected counts as a 
 	@status=0; $(BIN)/python -m pytest || status=$$?; \
 	if [ $$status -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; \
 	exit $$status
+
+test-slurm: setup  ## install and start a single-node SLURM, run the scale-out tests on it, stop it
+	tools/slurm.sh start
+	@status=0; $(BIN)/python -m pytest -m slurm tests/test_scaleout_slurm.py || status=$$?; \
+	tools/slurm.sh stop; exit $$status
 
 bench: setup  ## run the benchmarks; each writes results/bench/<name>.json
 	$(BIN)/python benchmarks/run.py

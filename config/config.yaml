@@ -81,6 +81,8 @@ train:
   experiment: meta_training       # rule meta_train's and the sweep's (config/train/experiment/)
   pretrain_experiment: pretrain   # rule pretrain's
   meta_from_pretrained: true      # meta-training starts from the pretrained weights
+  sweep_launcher: basic           # rule sweep's trials: basic (one after another, here) or
+                                  # slurm (each a SLURM job: config/train/hydra/launcher/slurm.yaml)
 
 # Evaluation (rule evaluate, in `all` with train.in_all): the meta-learned network and its
 # baselines (pretrain + fine-tune, from scratch on the demo, ProMP conditioning, zero-order

@@ -44,10 +44,12 @@ META_TRAIN_INPUTS = {
         if partition == "meta_train"
     ],
     "store": MLFLOW_READY,
-    # The Hydra config tree: an edit there (a network option, a rate) retrains.
+    # The Hydra config tree: an edit there (a network option, a rate) retrains; where the
+    # trials run (config/train/hydra/, the launchers) does not.
     "train_config": sorted(
         input_path(path.relative_to(REPO), REPO).as_posix()
         for path in (REPO / "config" / "train").rglob("*.yaml")
+        if "hydra" not in path.relative_to(REPO / "config" / "train").parts
     ),
 }
 # Meta-training (and the sweep's trials) start from the pretrained network when
@@ -118,9 +120,10 @@ rule pretrain:
         TRAIN_SHELL
 
 
-# A grid sweep over the inner and outer rates (config/train/sweep/grid.yaml), trials run
-# one after another: one MLflow parent run in experiment sweeps, a child per trial. Not in
-# `all` (4 trials of the default experiment, about half an hour): `snakemake sweep`.
+# A grid sweep over the inner and outer rates (config/train/sweep/grid.yaml): one MLflow
+# parent run in experiment sweeps, a child per trial. Trials run one after another, or with
+# train.sweep_launcher: slurm each as a SLURM job (Hydra's submitit launcher). Not in `all`
+# (4 trials of the default experiment, about half an hour): `snakemake sweep`.
 rule sweep:
     input:
         **META_TRAIN_INPUTS,
@@ -136,11 +139,13 @@ rule sweep:
         app=TRAIN_APP,
         trials=f"{TRAIN_ROOT}/sweeps/trials",
         checkpoints=f"{TRAIN_ROOT}/checkpoints",
+        launcher="hydra/launcher=slurm" if config["train"]["sweep_launcher"] == "slurm" else "",
     log:
         "results/logs/train/sweep.log",
     threads: 1
     shell:
-        "{params.app} --multirun experiment={params.experiment} sweep=grid {params.extra} "
+        "{params.app} --multirun experiment={params.experiment} sweep=grid {params.launcher} "
+        "{params.extra} "
         "train.seed={params.seed} train.threads={threads} data.dataset_dir={params.dataset} "
         "tracking.store_ready={input.store} hydra.sweep.dir={params.trials} "
         "output.checkpoint_dir={params.checkpoints} "

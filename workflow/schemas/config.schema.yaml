@@ -287,6 +287,12 @@ properties:
           (rule pretrain, about 2 minutes), and evaluate them (rule evaluate), as part of
           `all`; a study with fewer
           meta-training tasks than a meta-batch and its held-out tasks needs false
+      sweep_launcher:
+        enum: [basic, slurm]
+        default: basic
+        description: >
+          how rule sweep runs its trials: one after another in its job (basic), or each as a
+          SLURM job through Hydra's submitit launcher (slurm)
       experiment:
         type: string
         pattern: "^[A-Za-z0-9_-]+$"

@@ -1,0 +1,172 @@
+"""The workflow and a sweep through a real SLURM (make test-slurm starts a single-node one):
+a reduced `all` with --executor slurm gives the same files as a local run, and a Hydra grid
+sweep runs its trials as SLURM jobs through the submitit launcher. Both check that the jobs
+really went through SLURM: their ids in the logs and in SLURM's completed-job record."""
+
+from __future__ import annotations
+
+import filecmp
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from test_meta_train import dataset  # noqa: F401 (a fixture: the tiny meta-training set)
+
+from exoadapt.paths import REPO_ROOT
+from exoadapt.workflow_api import run
+
+pytestmark = pytest.mark.slurm
+
+JOB_RECORD = REPO_ROOT / ".slurm" / "jobcomp.log"  # jobcomp/filetxt (tools/slurm.sh)
+REDUCED = {
+    "study": {"subjects": ["S02"], "tasks": ["ok_gesture"]},
+    "motion": {
+        "synthetic": {"performers": ["S02", "P01"], "tasks": ["ok_gesture", "wave_hello"]},
+        "real": [],
+    },
+    "video": {"clips": []},
+    "retarget": {"quicklook": []},
+    "train": {"in_all": False},
+}
+COMPARED = {".csv", ".tex", ".json", ".png", ".pdf", ".npz", ".parquet", ".md", ".xml"}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def cluster():
+    if shutil.which("sinfo") is None:
+        pytest.fail("no SLURM here: run `make test-slurm`, which installs and starts one")
+    state = subprocess.run(["sinfo", "-h", "-o", "%T"], capture_output=True, text=True)
+    if state.returncode != 0 or not re.search(r"idle|mixed|allocated", state.stdout):
+        pytest.fail(f"SLURM is not up (`tools/slurm.sh start`): {state.stderr.strip()}")
+
+
+def completed_jobs() -> dict[str, str]:
+    """SLURM's record of finished jobs: job id (and, for an array's task, also
+    ``<array id>_<task>``) -> state."""
+    if not JOB_RECORD.is_file():
+        return {}
+    record = {}
+    for line in JOB_RECORD.read_text().splitlines():
+        fields = dict(item.split("=", 1) for item in line.split() if "=" in item)
+        if "JobId" in fields:
+            record[fields["JobId"]] = fields.get("JobState", "")
+            if fields.get("ArrayJobId") and fields.get("ArrayTaskId"):
+                task = f"{fields['ArrayJobId']}_{fields['ArrayTaskId']}"
+                record[task] = fields.get("JobState", "")
+    return record
+
+
+def recorded(jobs: set[str], wait_s: float = 60.0) -> dict[str, str]:
+    """The record's states of ``jobs``, once SLURM has written them all (it writes a job's
+    line when the job ends, which may be just after its caller saw the results)."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        record = completed_jobs()
+        if jobs <= set(record) or time.monotonic() > deadline:
+            return {job: record.get(job, "missing") for job in jobs}
+        time.sleep(1.0)
+
+
+def outputs(results: Path) -> list[Path]:
+    return sorted(
+        path.relative_to(results)
+        for path in results.rglob("*")
+        if path.is_file()
+        and "logs" not in path.relative_to(results).parts
+        and "mlflow" not in path.relative_to(results).parts
+        and path.suffix in COMPARED
+    )
+
+
+def test_a_reduced_all_on_slurm_equals_a_local_run(tmp_path):
+    on_slurm, local = tmp_path / "slurm", tmp_path / "local"
+    for folder in (on_slurm, local):
+        folder.mkdir()
+    (on_slurm / "config.yaml").write_text(yaml.safe_dump(REDUCED))
+    command = [
+        str(Path(sys.executable).parent / "snakemake"),
+        "--profile",
+        str(REPO_ROOT / "profiles/slurm"),
+        "--snakefile",
+        str(REPO_ROOT / "Snakefile"),
+        "--directory",
+        str(on_slurm),
+        "--configfile",
+        str(on_slurm / "config.yaml"),
+        "--slurm-no-account",  # no accounting database on the test cluster
+        "--slurm-status-command",
+        "squeue",
+        "--slurm-init-seconds-before-status-checks",
+        "2",
+        "all",
+    ]
+    done = subprocess.run(command, cwd=REPO_ROOT, capture_output=True, text=True, timeout=1500)
+    log = done.stdout + done.stderr
+    assert done.returncode == 0, log[-4000:]
+    run(["all"], cores=2, config=REDUCED, workdir=local)
+
+    # Every job but the local `all` went through SLURM, and SLURM saw each one complete.
+    submitted = re.findall(r"submitted with SLURM jobid (\d+)", log)
+    assert len(submitted) >= 10, log[-2000:]
+    states = recorded(set(submitted))
+    assert set(states.values()) == {"COMPLETED"}, states
+    slurm_logs = list((on_slurm / ".snakemake/slurm_logs").rglob("*.log"))
+    assert slurm_logs or "keep_successful_logs" not in log  # the plugin may clean them
+
+    produced = outputs(on_slurm / "results")
+    assert produced == outputs(local / "results")
+    assert Path("dataset/manifest.json") in produced and Path("figures/cohort.png") in produced
+    for relative in produced:
+        assert filecmp.cmp(
+            on_slurm / "results" / relative, local / "results" / relative, shallow=False
+        ), relative
+
+
+def test_a_sweep_runs_its_trials_as_slurm_jobs(tmp_path, dataset):  # noqa: F811
+    """The grid sweep of config/train/sweep/grid.yaml, two trials, launched by Hydra's
+    submitit launcher (config/train/hydra/launcher/slurm.yaml) on the tiny network."""
+    from exoadapt.tracking.store import StoreLayout, initialise_store, write_store_record
+
+    layout = StoreLayout(Path("results/mlflow/mlflow.db"), Path("results/mlflow/artifacts"))
+    cwd = Path.cwd()
+    os.chdir(tmp_path)
+    try:
+        record = initialise_store(layout, ["meta_training", "sweeps"])
+    finally:
+        os.chdir(cwd)
+    write_store_record(record, tmp_path / "results/mlflow/store.ready")
+    command = [
+        sys.executable,
+        "-m",
+        "exoadapt.meta.train",
+        "--multirun",
+        "experiment=tiny",
+        "sweep=grid",
+        "hydra/launcher=slurm",
+        "hydra.launcher.mem_gb=2",
+        "hydra.launcher.timeout_min=20",
+        "maml.inner_lr=0.005,0.01",
+        "maml.outer_lr=0.001",
+        f"data.dataset_dir={dataset}",
+    ]
+    environment = {**os.environ, "PYTHONPATH": str(REPO_ROOT / "src")}
+    done = subprocess.run(
+        command, cwd=tmp_path, env=environment, capture_output=True, text=True, timeout=900
+    )
+    assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
+    summary = json.loads((tmp_path / "results/train/sweeps/best.json").read_text())
+    assert summary["trials"] == 2
+    # submitit's folders are named by SLURM job id, an array's tasks <array id>_<task>;
+    # SLURM's record lists each task completed.
+    folders = [p.name for p in tmp_path.rglob(".submitit/*") if p.is_dir()]
+    tasks = {name for name in folders if re.fullmatch(r"\d+_\d+", name)}
+    assert len(tasks) == 2, folders
+    states = recorded(tasks)
+    assert set(states.values()) == {"COMPLETED"}, states
