@@ -279,19 +279,25 @@ def test_pretraining_lowers_the_loss_on_a_tiny_dataset(dataset, tmp_path):
 
 
 # --- A sweep in a temporary MLflow store ---------------------------------------------------
-@pytest.fixture(scope="module")
-def swept(dataset, tmp_path_factory) -> Path:
-    """A 2-trial grid sweep run as a user runs it, in a fresh store under a temporary
-    working directory."""
-    work = tmp_path_factory.mktemp("sweep")
+def fresh_sweep_store(work: Path) -> None:
+    """A new MLflow store under ``work/results/mlflow`` with its sentinel, as rule
+    mlflow_init leaves it (the sentinel's URI relative to the working directory)."""
     layout = StoreLayout(Path("results/mlflow/mlflow.db"), Path("results/mlflow/artifacts"))
     cwd = Path.cwd()
-    os.chdir(work)  # the sentinel's URI is relative to the working directory, as in rules
+    os.chdir(work)
     try:
         record = initialise_store(layout, ["meta_training", "sweeps"])
     finally:
         os.chdir(cwd)
     write_store_record(record, work / "results/mlflow/store.ready")
+
+
+@pytest.fixture(scope="module")
+def swept(dataset, tmp_path_factory) -> Path:
+    """A 2-trial grid sweep run as a user runs it, in a fresh store under a temporary
+    working directory."""
+    work = tmp_path_factory.mktemp("sweep")
+    fresh_sweep_store(work)
     command = [
         sys.executable,
         "-m",

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from test_meta_train import dataset  # noqa: F401 (a fixture: the tiny meta-training set)
+from test_meta_train import dataset, fresh_sweep_store  # noqa: F401 (dataset: a fixture)
 
 from exoadapt.paths import REPO_ROOT
 from exoadapt.workflow_api import run
@@ -132,16 +132,7 @@ def test_a_reduced_all_on_slurm_equals_a_local_run(tmp_path):
 def test_a_sweep_runs_its_trials_as_slurm_jobs(tmp_path, dataset):  # noqa: F811
     """The grid sweep of config/train/sweep/grid.yaml, two trials, launched by Hydra's
     submitit launcher (config/train/hydra/launcher/slurm.yaml) on the tiny network."""
-    from exoadapt.tracking.store import StoreLayout, initialise_store, write_store_record
-
-    layout = StoreLayout(Path("results/mlflow/mlflow.db"), Path("results/mlflow/artifacts"))
-    cwd = Path.cwd()
-    os.chdir(tmp_path)
-    try:
-        record = initialise_store(layout, ["meta_training", "sweeps"])
-    finally:
-        os.chdir(cwd)
-    write_store_record(record, tmp_path / "results/mlflow/store.ready")
+    fresh_sweep_store(tmp_path)
     command = [
         sys.executable,
         "-m",
