@@ -218,15 +218,18 @@ def unit_result(tmp_path_factory, catalogue):
     ):
         folder.mkdir(parents=True)
         _human(t, scale).to_parquet(folder / "human.parquet")
+
+    def run(out):
+        return unit_physiology(
+            unit, protocol, root / "trials", root / "unassisted", out, demo_dir=root / "demo"
+        )
+
     out = root / "physiology"
-    summary = unit_physiology(
-        unit, protocol, root / "trials", root / "unassisted", out, demo_dir=root / "demo"
-    )
-    return summary, out
+    return run(out), out, run
 
 
 def test_a_known_torque_reduction_is_recovered_as_sEMG_and_metabolic_change(unit_result):
-    summary, out = unit_result
+    summary, out, _ = unit_result
     measures = summary["per_arm"]["right"]["measures"]
     # Unsaturated, static optimisation's activations scale with the torque: 40 % less
     # torque is 40 % less activation, and the sEMG pipeline recovers it within its noise.
@@ -249,9 +252,17 @@ def test_a_known_torque_reduction_is_recovered_as_sEMG_and_metabolic_change(unit
 
 
 def test_physiology_rows_and_rerun_identical(unit_result, tmp_path, catalogue):
+    import filecmp
+
     from exoadapt.subjects.physiology import PHYSIOLOGY_COLUMNS, physiology_rows
 
-    summary, _ = unit_result
+    summary, out, run = unit_result
+    # The same sessions and seed give the same files, byte for byte (sEMG noise included).
+    again = tmp_path / "again"
+    assert run(again) == summary
+    written = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
+    assert written == sorted(p.relative_to(again) for p in again.rglob("*") if p.is_file())
+    assert all(filecmp.cmp(out / p, again / p, shallow=False) for p in written)
     rows = physiology_rows([summary])
     assert list(rows.columns) == list(PHYSIOLOGY_COLUMNS)
     assert sorted(rows["measure"]) == [

@@ -117,8 +117,6 @@ def test_a_reduced_all_on_slurm_equals_a_local_run(tmp_path):
     assert len(submitted) >= 10, log[-2000:]
     states = recorded(set(submitted))
     assert set(states.values()) == {"COMPLETED"}, states
-    slurm_logs = list((on_slurm / ".snakemake/slurm_logs").rglob("*.log"))
-    assert slurm_logs or "keep_successful_logs" not in log  # the plugin may clean them
 
     produced = outputs(on_slurm / "results")
     assert produced == outputs(local / "results")

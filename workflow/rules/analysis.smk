@@ -67,7 +67,7 @@ rule fig_cross_task:
     params:
         **FIGURE_PARAMS,
         subject=FIGURE_SUBJECT,
-        labels=[label for label, scored in SESSION_PROTOCOL.trial_labels() if scored],
+        labels=SCORED_LABELS,
     log:
         "results/logs/analysis/fig_cross_task.log",
     threads: 1
@@ -86,8 +86,7 @@ rule fig_cross_user:
     params:
         **FIGURE_PARAMS,
         subjects=STUDY.subject_ids,
-        cross_user_tasks=CROSS_USER_TASKS,
-        labels=[label for label, scored in SESSION_PROTOCOL.trial_labels() if scored],
+        labels=SCORED_LABELS,
     log:
         "results/logs/analysis/fig_cross_user.log",
     threads: 1

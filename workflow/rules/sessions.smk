@@ -58,7 +58,7 @@ PHYSIOLOGY_UNITS = TWIN_UNITS + [
 RECORDED_UNIT = lambda w: RECORDED.get((w.subject, w.task))
 RECORDINGS = lambda w, labels: unit_recordings(RECORDED_UNIT(w), CATALOGUE.tasks[w.task].sides, labels)
 TRIAL_LABELS = [label for label, _ in SESSION_PROTOCOL.trial_labels()]
-SCORED_LABELS = [label for label, scored in SESSION_PROTOCOL.trial_labels() if scored]
+SCORED_LABELS = SESSION_PROTOCOL.scored_labels()
 
 SESSION_PARAMS = {
     "protocol": dict(config["sessions"]),

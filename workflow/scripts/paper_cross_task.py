@@ -4,7 +4,7 @@ of one subject's right arm (or the arm it used) on each task."""
 from pathlib import Path
 
 from exoadapt.analysis.paper_figures import cross_task_figure
-from exoadapt.analysis.paper_inputs import source_note, task_trials
+from exoadapt.analysis.paper_inputs import figure_arm, source_note, task_trials
 from exoadapt.analysis.style import save_figure
 from exoadapt.catalogue import read_catalogue
 from exoadapt.runtime import run_rule
@@ -15,7 +15,7 @@ def main(smk, log):
     trials = {}
     for folder in map(Path, smk.input.trials):
         task = catalogue.tasks[folder.parent.name]
-        arm = "right" if "right" in task.sides else task.sides[0]
+        arm = figure_arm(task.sides)
         index = task.evaluation.index
         trials[index] = task_trials(
             folder, smk.params.subject, index, task.name, arm, smk.params.labels

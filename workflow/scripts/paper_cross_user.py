@@ -7,7 +7,7 @@ from pathlib import Path
 import pandas as pd
 
 from exoadapt.analysis.paper_figures import cross_user_figure
-from exoadapt.analysis.paper_inputs import source_note, task_trials
+from exoadapt.analysis.paper_inputs import figure_arm, source_note, task_trials
 from exoadapt.analysis.style import save_figure
 from exoadapt.catalogue import read_catalogue
 from exoadapt.runtime import run_rule
@@ -20,7 +20,7 @@ def main(smk, log):
     for folder in map(Path, smk.input.trials):
         task = catalogue.tasks[folder.parent.name]
         subject = folder.parent.parent.name
-        arm = "right" if "right" in task.sides else task.sides[0]
+        arm = figure_arm(task.sides)
         index = task.evaluation.index
         trials[index].append(
             task_trials(folder, subject, index, task.name, arm, smk.params.labels[:1])

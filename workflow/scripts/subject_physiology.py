@@ -25,7 +25,7 @@ def main(smk, log):
             unit.task.id,
             unit.task.evaluation.index if unit.task.evaluation else None,
             unit.arms,
-            [label for label, scored in protocol.trial_labels() if scored],
+            protocol.scored_labels(),
             smk.params.emg_channel,
             out,
         )

@@ -17,7 +17,7 @@ def main(smk, log):
         smk.input.profile, smk.input.tasks, smk.input.cohort, smk.wildcards.task, smk.params.seed
     )
     protocol = SessionProtocol.from_config(smk.params.protocol)
-    labels = [label for label, scored in protocol.trial_labels() if scored]
+    labels = protocol.scored_labels()
     meta = read_model_file(Path(smk.input.model))
     normalisation, rate_hz = read_normalisation(Path(smk.input.manifest).parent)
     out = Path(smk.output[0])

@@ -95,6 +95,11 @@ def trial_trace(folder: Path, label: str) -> TrialTrace:
         raise InputError(folder, str(error)) from None
 
 
+def figure_arm(sides: Sequence[str]) -> str:
+    """The arm a task's figures show: the right elbow (the paper's) when the task uses it."""
+    return "right" if "right" in sides else sides[0]
+
+
 def task_trials(
     trials_dir: Path,
     subject: str,

@@ -89,12 +89,3 @@ def mvc_trial(electrode: Electrode, rng: np.random.Generator) -> NDArray[np.floa
     t = np.arange(samples) / electrode.rate_hz
     activation = np.clip(t / MVC_RAMP_S, 0.0, 1.0)
     return raw_semg(activation, None, electrode, rng)
-
-
-def resample(
-    t_s: NDArray[np.floating], values: NDArray[np.floating], rate_hz: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Values (linearly interpolated) on a uniform grid at ``rate_hz`` over ``t_s``'s span."""
-    t = np.asarray(t_s, dtype=np.float64)
-    grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate_hz)) + 1) / rate_hz
-    return grid, np.interp(grid, t, np.asarray(values, dtype=np.float64))

@@ -25,6 +25,7 @@ from exoadapt.control.runner import elbow_angles
 from exoadapt.errors import InputError
 from exoadapt.io import load_npz_arrays, write_npz
 from exoadapt.meta.checkpoint import ModelFile, read_model_file, write_model_file
+from exoadapt.timeseries import resample
 
 
 def adapted_model_file(meta: ModelFile, predictor: NetworkPredictor, demo_sha256: str) -> ModelFile:
@@ -63,8 +64,7 @@ def trial_policies(
         raise ValueError("no motions to adapt on")
     samples = []
     for t, q in motions:
-        grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate_hz)) + 1) / rate_hz
-        on_grid = np.interp(grid, t, q)
+        _, on_grid = resample(t, q, rate_hz)
         predictor = NetworkPredictor(meta, normalisation, rate_hz, demonstration_q=on_grid)
         samples.append(policy_features(meta, predictor))
     return {key: np.stack([sample[key] for sample in samples]) for key in samples[0]}

@@ -30,13 +30,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from exoadapt.errors import InputError
 from exoadapt.io import atomic_write_json
 from exoadapt.physiology import emg
 from exoadapt.physiology.energy import elbow_metabolic_power
 from exoadapt.physiology.myoarm import ElbowMuscles, activations_along, elbow_muscles
-from exoadapt.physiology.simulated_emg import Electrode, mvc_trial, raw_semg, resample
+from exoadapt.physiology.simulated_emg import Electrode, mvc_trial, raw_semg
 from exoadapt.subjects.protocol import SessionProtocol, StudyUnit
 from exoadapt.subjects.sessions import HUMAN_FILE
+from exoadapt.timeseries import resample, uniform_grid
 
 ELECTRODES: Mapping[str, tuple[str, ...]] = {
     "BRD": ("BRD",),
@@ -117,7 +119,7 @@ def condition_result(
     settled = t >= t[0] + SETTLE_S
     grid, speed = resample(t, np.abs(human["dq"].to_numpy(float)), electrode.rate_hz)
     grid_settled = grid >= t[0] + SETTLE_S
-    table_t = t[0] + np.arange(int((t[-1] - t[0]) * TABLE_RATE_HZ) + 1) / TABLE_RATE_HZ
+    table_t = uniform_grid(t[0], t[-1], TABLE_RATE_HZ)
     table = {"t": table_t}
     levels, raw_brd = {}, None
     for name, heads in ELECTRODES.items():
@@ -279,8 +281,6 @@ def measure_means(
 
 
 def _read_human(path: Path) -> pd.DataFrame:
-    from exoadapt.errors import InputError
-
     if not path.is_file():
         raise InputError(path, "missing: the twin writes the human's torque for each session")
     frame = pd.read_parquet(path)

@@ -75,6 +75,10 @@ class SessionProtocol:
             (f"familiarisation_{k}", False) for k in range(1, self.familiarisation_trials + 1)
         ] + [(f"assisted_{k}", True) for k in range(1, self.assisted_trials + 1)]
 
+    def scored_labels(self) -> list[str]:
+        """The assisted trials' labels, the ones scored and paired with a baseline."""
+        return [label for label, scored in self.trial_labels() if scored]
+
 
 @dataclass(frozen=True)
 class HardwareSetup:

@@ -23,6 +23,7 @@ from exoadapt.control.device import Device
 from exoadapt.control.recorded import read_recorded_session
 from exoadapt.errors import InputError
 from exoadapt.io import atomic_path, atomic_write_json
+from exoadapt.timeseries import uniform_grid
 
 RECORDING_SUFFIXES = (".log", ".blf", ".asc")
 RECORDED_TABLE = "recorded.parquet"
@@ -83,7 +84,7 @@ def elbow_table_on_grid(
     end = min(float(t[-1]) for t, _ in samples.values())
     if not end > start:
         raise ValueError("the arms' recordings do not overlap in time")
-    grid = start + np.arange(int(np.floor((end - start) * rate_hz)) + 1) / rate_hz
+    grid = uniform_grid(start, end, rate_hz)
     columns: dict[str, np.ndarray] = {"t": grid - start}
     for side in ("right", "left"):
         if side in samples:
