@@ -81,6 +81,8 @@ train:
   experiment: meta_training       # rule meta_train's and the sweep's (config/train/experiment/)
   pretrain_experiment: pretrain   # rule pretrain's
   meta_from_pretrained: true      # meta-training starts from the pretrained weights
+  device: auto                    # training's torch device: auto (a GPU if there is one),
+                                  # cpu, cuda or cuda:N
   sweep_launcher: basic           # rule sweep's trials: basic (one after another, here) or
                                   # slurm (each a SLURM job: config/train/hydra/launcher/slurm.yaml)
 

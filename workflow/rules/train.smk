@@ -18,9 +18,10 @@ rule mlflow_init:
         "../scripts/mlflow_init.py"
 
 
-# Meta-training through the Hydra app: every output path, the seed and the threads are
-# passed as overrides, so what Snakemake declares is what the app writes. The checkpoint
-# folder is keyed by the config hash: a killed job resumes where its checkpoint left off.
+# Meta-training through the Hydra app: every output path, the seed, the threads and the
+# torch device are passed as overrides, so what Snakemake declares is what the app writes.
+# The checkpoint folder is keyed by the config hash: a killed job resumes where its
+# checkpoint left off.
 TRAIN_ROOT = "results/train"
 TRAIN_OUTPUTS = {
     folder: {
@@ -66,7 +67,7 @@ META_INIT_OVERRIDE = lambda wildcards, input: (
 TRAIN_APP = f"{sys.executable} -m exoadapt.meta.train"
 TRAIN_SHELL = (
     "{params.app} experiment={params.experiment} {params.extra} train.seed={params.seed} "
-    "train.threads={threads} data.dataset_dir={params.dataset} "
+    "train.threads={threads} train.device={params.device} data.dataset_dir={params.dataset} "
     "tracking.store_ready={input.store} hydra.run.dir={params.hydra_dir} "
     "output.model_path={output.model} output.metrics_path={output.metrics} "
     "output.loss_curve_path={output.loss_curve} output.config_path={output.config} "
@@ -82,6 +83,7 @@ rule meta_train:
         **META_TRAIN_OUTPUTS,
     params:
         seed=config["seed"],
+        device=config["train"]["device"],
         experiment=config["train"]["experiment"],
         extra=META_INIT_OVERRIDE,
         dataset=lambda wildcards, input: Path(input.manifest).parent.as_posix(),
@@ -106,6 +108,7 @@ rule pretrain:
         **PRETRAIN_OUTPUTS,
     params:
         seed=config["seed"],
+        device=config["train"]["device"],
         experiment=config["train"]["pretrain_experiment"],
         extra="train.objective=pretrain tracking.experiment=pretraining "
         "tracking.run_name=pretraining",
@@ -133,6 +136,7 @@ rule sweep:
         summary=f"{TRAIN_ROOT}/sweeps/best.json",
     params:
         seed=config["seed"],
+        device=config["train"]["device"],
         experiment=config["train"]["experiment"],
         extra=META_INIT_OVERRIDE,
         dataset=lambda wildcards, input: Path(input.manifest).parent.as_posix(),
@@ -146,7 +150,8 @@ rule sweep:
     shell:
         "{params.app} --multirun experiment={params.experiment} sweep=grid {params.launcher} "
         "{params.extra} "
-        "train.seed={params.seed} train.threads={threads} data.dataset_dir={params.dataset} "
+        "train.seed={params.seed} train.threads={threads} train.device={params.device} "
+        "data.dataset_dir={params.dataset} "
         "tracking.store_ready={input.store} hydra.sweep.dir={params.trials} "
         "output.checkpoint_dir={params.checkpoints} "
         "sweep_output.model_path={output.model} sweep_output.summary_path={output.summary} "

@@ -287,6 +287,14 @@ properties:
           (rule pretrain, about 2 minutes), and evaluate them (rule evaluate), as part of
           `all`; a study with fewer
           meta-training tasks than a meta-batch and its held-out tasks needs false
+      device:
+        type: string
+        pattern: "^(auto|cpu|cuda(:[0-9]+)?)$"
+        default: auto
+        description: >
+          the torch device of the training rules (meta_train, pretrain, sweep): auto takes
+          the first GPU PyTorch sees in the job and the CPU otherwise; cpu, cuda or cuda:N
+          pin it (a named GPU that is not there fails the job)
       sweep_launcher:
         enum: [basic, slurm]
         default: basic

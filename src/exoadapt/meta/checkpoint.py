@@ -18,7 +18,7 @@ import torch
 
 from exoadapt.errors import InputError
 from exoadapt.io import atomic_path
-from exoadapt.meta.maml import MAML, MAMLConfig
+from exoadapt.meta.maml import MAML, MAMLConfig, on_cpu
 from exoadapt.model.network import NetworkConfig, TaskNetwork
 
 FORMAT_VERSION = 1
@@ -38,8 +38,9 @@ class ModelFile:
         return cls(
             network_config=learner.network.config,
             maml_config=learner.config,
-            network_state={k: v.detach().clone() for k, v in learner.network.state_dict().items()},
-            inner_lrs=None if learner.inner_lrs is None else learner.inner_lrs.detach().clone(),
+            # On the CPU, whichever device trained it: the file reads anywhere.
+            network_state=on_cpu(learner.network.state_dict()),
+            inner_lrs=on_cpu(learner.inner_lrs),
             metadata=dict(metadata or {}),
         )
 

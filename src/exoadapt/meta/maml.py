@@ -44,6 +44,11 @@ demonstration's windows with z at the posterior mean (no noise: the adapted netw
 deterministic function of the demonstration). Learned rates beyond the trained K reuse
 the last step's rates.
 
+Devices: the learner's tensors (weights, inner rates, Adam's moments) live on its
+``device``; batches and noise are moved there, noise and initial weights drawn on the CPU
+first so that every device starts from the same numbers (``exoadapt.meta.device``).
+``state_dict`` is always on the CPU, so a checkpoint or a model file reads anywhere.
+
 Threads: nothing here sets them; tiny networks run fastest on one thread
 (``torch.set_num_threads(1)``), which the caller decides.
 """
@@ -144,12 +149,14 @@ def adapted_names(network: nn.Module, prefixes: tuple[str, ...] = ()) -> tuple[s
     return names
 
 
-def multi_step_weights(steps: int, meta_step: int, anneal: int) -> torch.Tensor:
+def multi_step_weights(
+    steps: int, meta_step: int, anneal: int, device: torch.device | None = None
+) -> torch.Tensor:
     """(steps,) weights of the query losses after each inner step: uniform at meta-step 0,
     the earlier steps' weights falling linearly to 0 by ``anneal``, the last step taking
     the rest."""
     early = max(0.0, 1.0 - meta_step / anneal) / steps
-    weights = torch.full((steps,), early)
+    weights = torch.full((steps,), early, device=device)
     weights[-1] = 1.0 - early * (steps - 1)
     return weights
 
@@ -422,6 +429,18 @@ def predict(
     return functional_call(network.predictor, predictor, (x, z))
 
 
+def on_cpu(tree: Any) -> Any:
+    """A copy of ``tree`` (dicts, lists, tuples, tensors, plain values) with every tensor a
+    CPU copy: what a checkpoint holds, whichever device the run used."""
+    if isinstance(tree, torch.Tensor):
+        return tree.detach().to("cpu", copy=True)
+    if isinstance(tree, Mapping):
+        return {key: on_cpu(value) for key, value in tree.items()}
+    if isinstance(tree, list | tuple):
+        return type(tree)(on_cpu(value) for value in tree)
+    return tree
+
+
 # --- The learner: state, outer optimiser, the edges ---------------------------------------
 class MAML:
     """Meta-parameters, their Adam optimiser and the one generator every random number of
@@ -433,9 +452,11 @@ class MAML:
         config: MAMLConfig,
         seed: int,
         velocity: VelocityRule | None = None,
+        device: torch.device | str = "cpu",
     ) -> None:
         """``velocity``: the data's rule for a rolled sample's dq, needed (only) when
-        ``config.rollout_steps`` > 1."""
+        ``config.rollout_steps`` > 1. ``device``: where the meta-parameters live and the
+        arithmetic runs (the weights are drawn on the CPU, then moved)."""
         if seed < 0:
             raise ValueError(f"seed must be non-negative, got {seed}")
         if config.rollout_steps > 1 and (velocity is None or network_config.horizon != 1):
@@ -446,13 +467,16 @@ class MAML:
         self.config = config
         # None: one-step query loss.
         self.rule = velocity if config.rollout_steps > 1 else None
-        self.generator = torch.Generator().manual_seed(seed)
-        self.network = TaskNetwork(network_config, self.generator)
+        self.device = torch.device(device)
+        self.generator = torch.Generator().manual_seed(seed)  # on the CPU, for every device
+        self.network = TaskNetwork(network_config, self.generator).to(self.device)
         self.names = adapted_names(self.network, config.adapted)
         self.inner_lrs: nn.Parameter | None = None
         if config.learned_inner_lr:
             self.inner_lrs = nn.Parameter(
-                torch.full((config.inner_steps, len(self.names)), config.inner_lr)
+                torch.full(
+                    (config.inner_steps, len(self.names)), config.inner_lr, device=self.device
+                )
             )
         self.optimizer = torch.optim.Adam(self.meta_parameters(), lr=config.outer_lr)
         self.steps_done = 0
@@ -523,9 +547,10 @@ class MAML:
 
     def draw_noise(self) -> torch.Tensor:
         latent = self.network.config.latent_dim
-        return draw_noise(
+        noise = draw_noise(
             self.generator, self.config.tasks_per_batch, self.config.inner_steps, latent
         )
+        return noise.to(self.device)
 
     def meta_loss(
         self, batch: MetaBatch, noise: torch.Tensor
@@ -533,10 +558,14 @@ class MAML:
         """The meta-objective (mean over tasks) at the current parameters, differentiable
         towards them, and its parts per task."""
         self._check(batch, noise)
+        batch, noise = batch.to(self.device), noise.to(self.device)
         weights = None
         if self.config.multi_step_loss:
             weights = multi_step_weights(
-                self.config.inner_steps, self.steps_done, self.config.multi_step_anneal
+                self.config.inner_steps,
+                self.steps_done,
+                self.config.multi_step_anneal,
+                self.device,
             )
         objective, query, support = self._batched_loss(
             self.params(),
@@ -594,20 +623,18 @@ class MAML:
         self.steps_done += 1
         return metrics
 
-    def pretrain_step(self, batch: MetaBatch) -> MetaStepMetrics:
-        """One step of ordinary training on ``batch``, the fine-tuning baseline's
-        objective: no inner loop; the network loss (MSE + beta KL) at theta on every window
-        of the batch, support and query pooled, each task's encoder reading its support
-        windows, z drawn once per task. The same optimiser, rate, clipping and generator
-        as ``meta_step``, so checkpoints and resuming work alike. In the metrics,
-        ``meta_loss`` is the pooled objective, ``query_loss`` (and its parts) the query
-        windows' share and the support losses the support windows' (both at theta)."""
+    def pretrain_loss(
+        self, batch: MetaBatch, noise: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The fine-tuning baseline's objective at the current parameters, differentiable
+        towards them: no inner loop; the network loss (MSE + beta KL) at theta on every
+        window of the batch, support and query pooled, each task's encoder reading its
+        support windows, its z from ``noise`` (T, latent). Also its parts: the squared
+        errors (T, S + Q), support windows first, and the KL per task (T,)."""
         self._check_batch(batch)
-        latent, beta = self.network.config.latent_dim, self.network.config.beta
+        batch, noise = batch.to(self.device), noise.to(self.device)
+        beta = self.network.config.beta
         scale = self.network.config.error_scale**2  # as task_loss measures the errors
-        # One z per task, as the encoder reads one support set per task.
-        noise = torch.randn(self.config.tasks_per_batch, latent, generator=self.generator)
-        support_count = batch.support_x.shape[1]
         pooled_x = torch.cat([batch.support_x, batch.query_x], dim=1)
         pooled_y = torch.cat([batch.support_y, batch.query_y], dim=1)
         params = self.params()
@@ -619,13 +646,27 @@ class MAML:
         predictions, kls = vmap(per_task, randomness="error")(
             pooled_x, batch.support_x, batch.support_y, noise
         )
-        errors = (predictions - pooled_y).square()  # (T, S + Q)
+        errors = (predictions - pooled_y).square()
         if self.rule is not None:
             # Every window is scored on its rollout, as in the meta-objective.
             pooled_future = torch.cat(self.futures(batch), dim=1)
             errors = self._rollout_errors(params, pooled_x, pooled_future, batch, noise)
         loss = errors.mean() / scale + beta * kls.mean()  # = the mean of the tasks' losses
+        return loss, errors, kls
+
+    def pretrain_step(self, batch: MetaBatch) -> MetaStepMetrics:
+        """One step of ordinary training on ``batch`` (``pretrain_loss``), z drawn once
+        per task. The same optimiser, rate, clipping and generator as ``meta_step``, so
+        checkpoints and resuming work alike. In the metrics, ``meta_loss`` is the pooled
+        objective, ``query_loss`` (and its parts) the query windows' share and the support
+        losses the support windows' (both at theta)."""
+        latent, beta = self.network.config.latent_dim, self.network.config.beta
+        scale = self.network.config.error_scale**2
+        # One z per task, as the encoder reads one support set per task.
+        noise = torch.randn(self.config.tasks_per_batch, latent, generator=self.generator)
+        loss, errors, kls = self.pretrain_loss(batch, noise)
         norm = self._outer_update(loss)
+        support_count = batch.support_x.shape[1]
         with torch.no_grad():
             support_mse = errors[:, :support_count].mean()
             query_mse = errors[:, support_count:].mean()
@@ -652,14 +693,17 @@ class MAML:
     ) -> Params:
         """Deployment adaptation from the current meta-parameters and rates (the
         module-level ``adapt``); ``steps`` defaults to ``deploy_steps``; ``support_future``
-        (N, R) for a model trained with a rollout loss."""
+        (N, R) for a model trained with a rollout loss. The adapted parameters are on
+        the learner's device."""
         rates = self.rates()
         rates = rates.detach() if isinstance(rates, torch.Tensor) else rates
+        if support_future is not None:
+            support_future = support_future.to(self.device)
         return adapt(
             self.network,
             self.params(),
-            support_x,
-            support_y,
+            support_x.to(self.device),
+            support_y.to(self.device),
             steps=self.config.deploy_steps if steps is None else steps,
             rates=rates,
             names=self.names,
@@ -669,16 +713,19 @@ class MAML:
         )
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything a resumed run needs to continue bit for bit."""
-        return {
-            "network": self.network.state_dict(),
-            "inner_lrs": None if self.inner_lrs is None else self.inner_lrs.detach().clone(),
-            "optimizer": self.optimizer.state_dict(),
-            "generator": self.generator.get_state(),
-            "steps_done": self.steps_done,
-        }
+        """Everything a resumed run needs to continue bit for bit, as copies on the CPU."""
+        return on_cpu(
+            {
+                "network": self.network.state_dict(),
+                "inner_lrs": None if self.inner_lrs is None else self.inner_lrs.detach(),
+                "optimizer": self.optimizer.state_dict(),
+                "generator": self.generator.get_state(),
+                "steps_done": self.steps_done,
+            }
+        )
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore ``state_dict``'s state (from any device) onto the learner's device."""
         self.network.load_state_dict(state["network"])
         if (state["inner_lrs"] is None) != (self.inner_lrs is None):
             raise ValueError("the state's learned inner rates do not match maml.learned_inner_lr")

@@ -26,6 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from exoadapt.io import atomic_write_json, atomic_write_text
 from exoadapt.meta.checkpoint import ModelFile, write_model_file
+from exoadapt.meta.device import describe, prepare, training_device
 from exoadapt.meta.maml import MAML, MAMLConfig
 from exoadapt.meta.training import (
     DataSettings,
@@ -134,6 +135,12 @@ def run_job(config: DictConfig, parent_run_id: str | None = None) -> float:
     resolved = OmegaConf.to_container(config, resolve=True)
     assert isinstance(resolved, dict)
     torch.set_num_threads(app.train.threads)
+    device = training_device(app.train.device)
+    prepare(device)
+    log.info("training on %s", describe(device))
+    # What is computed depends on the device kind, not on how it was asked for: "auto" on
+    # a CPU machine and "cpu" share checkpoints, a CPU and a GPU run do not.
+    resolved["train"] = {**resolved["train"], "device": device.type}
     hash_ = config_hash(resolved)
     data = load_training_data(
         app.data,
@@ -148,7 +155,7 @@ def run_job(config: DictConfig, parent_run_id: str | None = None) -> float:
             f"model.window/horizon ({app.model.window}, {app.model.horizon}) differ from the "
             f"dataset's ({data.spec.window}, {data.spec.horizon}) in {app.data.dataset_dir}"
         )
-    learner = MAML(app.model, app.maml, app.train.seed, velocity=data.velocity)
+    learner = MAML(app.model, app.maml, app.train.seed, velocity=data.velocity, device=device)
     init_sha256 = ""
     if app.train.init_model:
         # The starting weights are part of what is computed: a checkpoint of a run from
@@ -160,7 +167,11 @@ def run_job(config: DictConfig, parent_run_id: str | None = None) -> float:
     if app.tracking.enabled:
         store = Store.from_sentinel(app.tracking.store_ready)
         experiment = app.sweep_output.experiment if parent_run_id else app.tracking.experiment
-        tags = {**provenance_tags(hash_), "exoadapt.model_path": app.output.model_path}
+        tags = {
+            **provenance_tags(hash_),
+            "exoadapt.model_path": app.output.model_path,
+            "exoadapt.device": describe(device),
+        }
         run = TrackedRun(
             store,
             experiment,
@@ -196,6 +207,7 @@ def run_job(config: DictConfig, parent_run_id: str | None = None) -> float:
             "seed": app.train.seed,
             "objective": app.train.objective,
             "init_model_sha256": init_sha256,  # "": the seed's random draw
+            "device": device.type,  # the arithmetic differs in the last bits between kinds
         }
         write_model_file(app.output.model_path, ModelFile.of(learner, metadata))
         atomic_write_json(

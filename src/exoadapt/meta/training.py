@@ -53,6 +53,7 @@ from exoadapt.dataset.windows import MANIFEST_NAME, Normalisation, WindowSpec
 from exoadapt.errors import InputError
 from exoadapt.io import atomic_path
 from exoadapt.meta.checkpoint import read_model_file
+from exoadapt.meta.device import check_device_name
 from exoadapt.meta.maml import MAML, windows_loss_at
 from exoadapt.model.rollout import VelocityRule
 from exoadapt.motion.clip import sha256_of
@@ -76,6 +77,9 @@ class TrainSettings:
     # A model file whose weights start the run instead of the seed's draw ("": none), e.g.
     # meta-training from the pretrained network (see the docstring).
     init_model: str = ""
+    # auto: the first GPU PyTorch sees, else the CPU; or cpu, cuda, cuda:N
+    # (exoadapt.meta.device). The resolved kind, not this name, joins the config hash.
+    device: str = "auto"
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -85,6 +89,7 @@ class TrainSettings:
                 raise ValueError(f"train.{name} must be at least 1, got {getattr(self, name)}")
         if self.seed < 0:
             raise ValueError(f"train.seed must be non-negative, got {self.seed}")
+        check_device_name(self.device)
         if self.checkpoint_every < 0 or self.checkpoint_every % self.log_every:
             # A checkpoint between two records would lose the partial training means.
             raise ValueError(
@@ -195,6 +200,7 @@ def validation_loss(learner: MAML, batches: Sequence[MetaBatch]) -> tuple[float,
     (so scoring does not change the training run)."""
     totals, mses = [], []
     for batch in batches:
+        batch = batch.to(learner.device)
         for task in range(len(batch.task_ids)):
             support_x, support_y = batch.support_x[task], batch.support_y[task]
             support_future, query_future = learner.futures(batch)
