@@ -17,7 +17,7 @@ from test_meta_maml import NET, RULE, learner, sine_batch
 from test_meta_train import dataset, tiny_config  # noqa: F401 (dataset: a fixture)
 
 from exoadapt.meta.checkpoint import ModelFile, read_model_file
-from exoadapt.meta.device import check_device_name, resolve_device
+from exoadapt.meta.device import check_device_name, resolve_device, unseen_gpus_warning
 from exoadapt.meta.maml import MAML, multi_step_weights
 from exoadapt.meta.train import run_job, typed
 from exoadapt.meta.training import TrainSettings
@@ -139,3 +139,21 @@ def test_asking_for_a_gpu_on_this_cpu_build_fails_before_writing_anything(datase
     with pytest.raises(ValueError, match=r"train\.device=cuda, but PyTorch sees no GPU"):
         run_job(config)
     assert not (tmp_path / "gpu").exists()
+
+
+@pytest.mark.parametrize(
+    ("device", "environ", "warned"),
+    [
+        ("cpu", {"CUDA_VISIBLE_DEVICES": "0"}, True),  # SLURM gave a GPU torch cannot see
+        ("cpu", {"CUDA_VISIBLE_DEVICES": "0,1"}, True),
+        ("cpu", {}, False),
+        ("cpu", {"CUDA_VISIBLE_DEVICES": ""}, False),
+        ("cpu", {"CUDA_VISIBLE_DEVICES": "NoDevFiles"}, False),
+        ("cuda:0", {"CUDA_VISIBLE_DEVICES": "0"}, False),
+    ],
+)
+def test_a_cpu_run_in_a_job_given_gpus_says_so(device, environ, warned):
+    message = unseen_gpus_warning(torch.device(device), environ)
+    assert (message is not None) == warned
+    if warned:
+        assert f"CUDA_VISIBLE_DEVICES={environ['CUDA_VISIBLE_DEVICES']}" in message

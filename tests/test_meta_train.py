@@ -112,6 +112,9 @@ def test_same_seed_and_config_give_the_same_model_and_metrics(dataset, tmp_path)
     first, second = (read_model_file(tmp_path / n / "model.pt") for n in ("a", "b"))
     for key, value in first.network_state.items():
         assert torch.equal(value, second.network_state[key]), key
+    # Byte for byte: a model file's sha256 keys the runs that start from it.
+    model = (tmp_path / "a" / "model.pt").read_bytes()
+    assert model == (tmp_path / "b" / "model.pt").read_bytes()
     metrics = (tmp_path / "a" / "metrics.json").read_bytes()
     assert metrics == (tmp_path / "b" / "metrics.json").read_bytes()
     document = json.loads(metrics)

@@ -1,7 +1,9 @@
 """The workflow and a sweep through a real SLURM (make test-slurm starts a single-node one):
-a reduced `all` with --executor slurm gives the same files as a local run, and a Hydra grid
-sweep runs its trials as SLURM jobs through the submitit launcher. Both check that the jobs
-really went through SLURM: their ids in the logs and in SLURM's completed-job record."""
+a reduced `all` and a tiny training with --executor slurm give the same files as a local
+run, and a Hydra grid sweep runs its trials as SLURM jobs through the submitit launcher.
+Both check that the jobs really went through SLURM (their ids in the logs and in SLURM's
+completed-job record) and that the training jobs asked SLURM for a GPU and were given
+one (the test node's stand-in GPUs, tools/slurm.sh), then trained on the CPU and said so."""
 
 from __future__ import annotations
 
@@ -25,16 +27,19 @@ from exoadapt.workflow_api import run
 pytestmark = pytest.mark.slurm
 
 JOB_RECORD = REPO_ROOT / ".slurm" / "jobcomp.log"  # jobcomp/filetxt (tools/slurm.sh)
+# Five meta-training tasks besides the evaluation one: enough for the tiny experiment's
+# meta-batches of three and its two held-out tasks.
+TASKS = ["ok_gesture", "wave_hello", "thumbs_up", "salute", "beckon", "raise_hand"]
 REDUCED = {
     "study": {"subjects": ["S02"], "tasks": ["ok_gesture"]},
-    "motion": {
-        "synthetic": {"performers": ["S02", "P01"], "tasks": ["ok_gesture", "wave_hello"]},
-        "real": [],
-    },
+    "motion": {"synthetic": {"performers": ["S02", "P01"], "tasks": TASKS}, "real": []},
     "video": {"clips": []},
     "retarget": {"quicklook": []},
-    "train": {"in_all": False},
+    "train": {"in_all": False, "experiment": "tiny", "pretrain_experiment": "tiny"},
 }
+TARGETS = ["all", "results/train/meta_training/metrics.json"]  # pretrain, then meta_train
+TRAINING_RULES = {"pretrain", "meta_train"}  # the profile gives them gpu: 1
+UNSEEN_GPU = "training on the CPU though this job was given GPUs"
 COMPARED = {".csv", ".tex", ".json", ".png", ".pdf", ".npz", ".parquet", ".md", ".xml"}
 
 
@@ -74,6 +79,18 @@ def recorded(jobs: set[str], wait_s: float = 60.0) -> dict[str, str]:
         time.sleep(1.0)
 
 
+def gpu_request(job: str) -> str:
+    """What the job asked SLURM for in GPUs (``TresPerJob``, ``TresPerNode``), as
+    ``scontrol`` shows a finished job (kept for MinJobAge); "" if none."""
+    shown = subprocess.run(
+        ["scontrol", "show", "job", "-o", job], capture_output=True, text=True, check=True
+    ).stdout
+    fields = dict(item.split("=", 1) for item in shown.split() if "=" in item)
+    return ",".join(
+        fields[name] for name in ("TresPerJob", "TresPerNode") if "gpu" in fields.get(name, "")
+    )
+
+
 def outputs(results: Path) -> list[Path]:
     return sorted(
         path.relative_to(results)
@@ -105,22 +122,29 @@ def test_a_reduced_all_on_slurm_equals_a_local_run(tmp_path):
         "squeue",
         "--slurm-init-seconds-before-status-checks",
         "2",
-        "all",
+        *TARGETS,
     ]
     done = subprocess.run(command, cwd=REPO_ROOT, capture_output=True, text=True, timeout=1500)
     log = done.stdout + done.stderr
     assert done.returncode == 0, log[-4000:]
-    run(["all"], cores=2, config=REDUCED, workdir=local)
+    run(TARGETS, cores=2, config=REDUCED, workdir=local)
 
     # Every job but the local `all` went through SLURM, and SLURM saw each one complete.
-    submitted = re.findall(r"submitted with SLURM jobid (\d+)", log)
-    assert len(submitted) >= 10, log[-2000:]
+    submitted = dict(re.findall(r"submitted with SLURM jobid (\d+) \(log: \S*/rule_(\w+)/", log))
+    assert len(submitted) >= 10 and set(submitted.values()) >= TRAINING_RULES, log[-2000:]
     states = recorded(set(submitted))
     assert set(states.values()) == {"COMPLETED"}, states
+    # The training jobs, and only they, asked for a GPU and got one they could not use.
+    for job, rule in submitted.items():
+        assert (gpu_request(job) == "gres:gpu:1") is (rule in TRAINING_RULES), (rule, job)
+    for name in ("meta_train", "pretrain"):
+        assert UNSEEN_GPU in (on_slurm / f"results/logs/train/{name}.log").read_text()
+        assert UNSEEN_GPU not in (local / f"results/logs/train/{name}.log").read_text()
 
     produced = outputs(on_slurm / "results")
     assert produced == outputs(local / "results")
     assert Path("dataset/manifest.json") in produced and Path("figures/cohort.png") in produced
+    assert Path("train/meta_training/metrics.json") in produced
     for relative in produced:
         assert filecmp.cmp(
             on_slurm / "results" / relative, local / "results" / relative, shallow=False
@@ -159,3 +183,5 @@ def test_a_sweep_runs_its_trials_as_slurm_jobs(tmp_path, dataset):  # noqa: F811
     assert len(tasks) == 2, folders
     states = recorded(tasks)
     assert set(states.values()) == {"COMPLETED"}, states
+    # Each trial asked for the launcher config's one GPU per node.
+    assert {gpu_request(task) for task in tasks} == {"gres:gpu:1"}, tasks

@@ -137,6 +137,29 @@ def test_meta_training_starts_from_the_pretrained_model_when_configured(tmp_path
         assert ("pretrain" in rules_of(jobs)) is start
 
 
+def test_the_sweep_driver_stays_local_when_its_trials_are_slurm_jobs(tmp_path):
+    """With train.sweep_launcher: slurm the sweep job only submits its trials and waits:
+    it runs where Snakemake runs, so it holds no cluster slot (nor the profile's GPU)."""
+    for launcher, local in (("basic", False), ("slurm", True)):
+        jobs = dry_run(["sweep"], config={"train": {"sweep_launcher": launcher}}, workdir=tmp_path)
+        sweep = next(job for job in jobs if job.rule == "sweep")
+        assert sweep.local is local, launcher
+        assert not next(job for job in jobs if job.rule == "pretrain").local
+
+
+def test_the_slurm_profile_asks_gpus_for_the_training_rules_and_names_real_rules(tmp_path):
+    profile = yaml.safe_load((REPO_ROOT / "profiles/slurm/config.yaml").read_text())
+    per_rule = profile["set-resources"]
+    assert {rule for rule, resources in per_rule.items() if "gpu" in resources} == {
+        "pretrain",
+        "meta_train",
+        "sweep",
+    }
+    assert all(per_rule[rule]["gpu"] == 1 for rule in ("pretrain", "meta_train", "sweep"))
+    planned = rules_of(dry_run(["all", "sweep"], workdir=tmp_path))
+    assert set(per_rule) <= set(planned), set(per_rule) - set(planned)
+
+
 def test_dry_run_subject_target(tmp_path):
     jobs = dry_run(["subject_S03"], workdir=tmp_path)
     per_task = {rule: 5 for rule in SUBJECT_RULES[1:]}

@@ -13,10 +13,17 @@
 # No accounting database: completed jobs are recorded by jobcomp/filetxt in
 # .slurm/jobcomp.log, which is what a test checks instead of sacct. Process tracking is
 # proctrack/linuxproc and tasks are not confined (no cgroups in a container).
+#
+# Two stand-in GPUs: generic "gpu" resources whose device files are /dev/null and
+# /dev/zero (SLURM drops a GPU without a file). Jobs that ask for GPUs, as the profile's
+# training rules do, are scheduled, given CUDA_VISIBLE_DEVICES and shown with their request
+# (`scontrol show job`: TresPerJob=gres:gpu:1) as on a GPU cluster; there is no CUDA
+# device behind them, so train.device: auto trains on the CPU.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 STATE="$PWD/.slurm"
 CONF=/etc/slurm/slurm.conf
+GRES_CONF=/etc/slurm/gres.conf
 MARK="# Written by tools/slurm.sh: one node, this machine."
 MUNGE_SOCKET="$STATE/munge/munge.socket"
 
@@ -42,10 +49,12 @@ write_conf() {
   # What slurmd may hand out: the machine's memory less 1 GiB for the system.
   memory=$(( $(awk '/MemTotal/ {print int($2 / 1024)}' /proc/meminfo) - 1024 ))
   mkdir -p "$STATE/ctld" "$STATE/d" "$STATE/munge" "$(dirname "$CONF")"
-  if [ -f "$CONF" ] && ! grep -qxF "$MARK" "$CONF"; then
-    log "$CONF exists and is not this script's: not overwriting it"
-    exit 1
-  fi
+  for file in "$CONF" "$GRES_CONF"; do
+    if [ -f "$file" ] && ! grep -qxF "$MARK" "$file"; then
+      log "$file exists and is not this script's: not overwriting it"
+      exit 1
+    fi
+  done
   cat >"$CONF" <<EOF
 $MARK
 ClusterName=exoadapt
@@ -72,8 +81,14 @@ AccountingStorageType=accounting_storage/none
 JobCompType=jobcomp/filetxt
 JobCompLoc=$STATE/jobcomp.log
 MinJobAge=3600
-NodeName=$node CPUs=$cpus RealMemory=$memory State=UNKNOWN
+GresTypes=gpu
+NodeName=$node CPUs=$cpus RealMemory=$memory Gres=gpu:2 State=UNKNOWN
 PartitionName=main Nodes=ALL Default=YES MaxTime=INFINITE State=UP
+EOF
+  cat >"$GRES_CONF" <<EOF
+$MARK
+Name=gpu File=/dev/null
+Name=gpu File=/dev/zero
 EOF
 }
 
@@ -96,7 +111,7 @@ start() {
     sleep 1
   done
   log "the node did not come up; logs in $STATE"
-  tail -5 "$STATE/slurmctld.log" "$STATE/slurmd.log" >&2 || true
+  tail -n 5 "$STATE/slurmctld.log" "$STATE/slurmd.log" >&2 || true
   exit 1
 }
 

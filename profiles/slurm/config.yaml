@@ -21,13 +21,16 @@ default-resources:
   mem_mb: 2000
   cpus_per_task: 1
 # Per rule (measured on the default study, with headroom): the longest and largest jobs.
+# The training rules ask for one GPU (the plugin's `gpu` resource, sbatch --gpus), which
+# they use when the job has it (train.device: auto). On a cluster without GPUs, drop
+# `gpu: 1` below (README, "On a SLURM cluster"); a GPU partition goes in slurm_partition.
 set-resources:
   retarget_performer: { runtime: 60, mem_mb: 3000 }
   dataset: { runtime: 30, mem_mb: 6000 }
   video_landmarks: { runtime: 30, mem_mb: 4000 }
-  pretrain: { runtime: 120, mem_mb: 6000 }
-  meta_train: { runtime: 240, mem_mb: 8000 }
-  sweep: { runtime: 720, mem_mb: 8000 }
+  pretrain: { runtime: 120, mem_mb: 6000, gpu: 1 }
+  meta_train: { runtime: 240, mem_mb: 8000, gpu: 1 }
+  sweep: { runtime: 720, mem_mb: 8000, gpu: 1 }
   evaluate: { runtime: 120, mem_mb: 8000 }
   subject_trials: { runtime: 45, mem_mb: 3000 }
   subject_physiology: { runtime: 30, mem_mb: 3000 }

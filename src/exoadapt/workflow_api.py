@@ -32,6 +32,7 @@ class PlannedJob:
     outputs: tuple[str, ...]
     inputs: tuple[str, ...] = ()
     resources: tuple[tuple[str, int], ...] = ()  # the job's declared resources (can_bus, ...)
+    local: bool = False  # runs where Snakemake runs, never submitted to a cluster
 
 
 def _settings():
@@ -84,7 +85,7 @@ def dry_run(
             types.DAGSettings(targets=frozenset(targets), allowed_rules=frozenset(allowed_rules))
         )
         dag_api.execute_workflow(executor="local", pseudo_executor="dryrun")
-        dag = workflow_api._workflow.dag  # the planned DAG; no public accessor exists
+        workflow = workflow_api._workflow  # the planned DAG: no public accessor exists
         return sorted(
             (
                 PlannedJob(
@@ -96,8 +97,10 @@ def dry_run(
                         for name, value in job.resources.items()
                         if not name.startswith("_") and isinstance(value, int)
                     ),
+                    # Workflow.is_local, less its "the executor is local" (a dry run's is).
+                    job.rule.name in workflow._localrules or job.rule.norun,
                 )
-                for job in dag.jobs
+                for job in workflow.dag.jobs
             ),
             key=lambda job: (job.rule, job.outputs),
         )

@@ -127,6 +127,13 @@ rule pretrain:
 # parent run in experiment sweeps, a child per trial. Trials run one after another, or with
 # train.sweep_launcher: slurm each as a SLURM job (Hydra's submitit launcher). Not in `all`
 # (4 trials of the default experiment, about half an hour): `snakemake sweep`.
+if config["train"]["sweep_launcher"] == "slurm":
+
+    # It only submits the trials and waits for them: no cluster job (and GPU) of its own.
+    localrules:
+        sweep,
+
+
 rule sweep:
     input:
         **META_TRAIN_INPUTS,

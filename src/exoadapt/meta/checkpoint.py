@@ -9,6 +9,7 @@ weights fit the network the config describes.
 
 from __future__ import annotations
 
+import io
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -17,7 +18,7 @@ from typing import Any
 import torch
 
 from exoadapt.errors import InputError
-from exoadapt.io import atomic_path
+from exoadapt.io import atomic_write_with
 from exoadapt.meta.maml import MAML, MAMLConfig, on_cpu
 from exoadapt.model.network import NetworkConfig, TaskNetwork
 
@@ -50,6 +51,15 @@ class ModelFile:
         return network
 
 
+def save_document(path: str | Path, document: Mapping[str, Any]) -> None:
+    """``torch.save`` ``document`` to ``path`` atomically. Serialised in memory first: a
+    file's archive names its members after the file, and the temporary file's random name
+    would make equal documents differ in their bytes (and sha256)."""
+    buffer = io.BytesIO()
+    torch.save(dict(document), buffer)
+    atomic_write_with(path, lambda temporary: temporary.write_bytes(buffer.getvalue()))
+
+
 def write_model_file(path: str | Path, model: ModelFile) -> None:
     document = {
         "format_version": FORMAT_VERSION,
@@ -59,8 +69,7 @@ def write_model_file(path: str | Path, model: ModelFile) -> None:
         "inner_lrs": model.inner_lrs,
         "metadata": dict(model.metadata),
     }
-    with atomic_path(path) as temporary:
-        torch.save(document, temporary)
+    save_document(path, document)
 
 
 def read_model_file(path: str | Path) -> ModelFile:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Mapping
 
 import torch
 
@@ -64,6 +65,19 @@ def prepare(device: torch.device) -> None:
     torch.backends.cudnn.allow_tf32 = False
     torch.set_float32_matmul_precision("highest")
     torch.cuda.set_device(device)
+
+
+def unseen_gpus_warning(device: torch.device, environ: Mapping[str, str]) -> str | None:
+    """Why a CPU run may be a mistake: the scheduler gave the job GPUs
+    (``CUDA_VISIBLE_DEVICES``, which SLURM sets) that PyTorch did not see, e.g. a CPU
+    build of torch on a GPU node. None when nothing looks wrong."""
+    given = environ.get("CUDA_VISIBLE_DEVICES", "").strip()
+    if device.type != "cpu" or given in ("", "-1", "NoDevFiles"):
+        return None
+    return (
+        f"training on the CPU though this job was given GPUs (CUDA_VISIBLE_DEVICES={given}):"
+        f" PyTorch {torch.__version__} sees none (a CPU build of torch, or no driver)"
+    )
 
 
 def describe(device: torch.device) -> str:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,7 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from exoadapt.io import atomic_write_json, atomic_write_text
 from exoadapt.meta.checkpoint import ModelFile, write_model_file
-from exoadapt.meta.device import describe, prepare, training_device
+from exoadapt.meta.device import describe, prepare, training_device, unseen_gpus_warning
 from exoadapt.meta.maml import MAML, MAMLConfig
 from exoadapt.meta.training import (
     DataSettings,
@@ -138,6 +139,9 @@ def run_job(config: DictConfig, parent_run_id: str | None = None) -> float:
     device = training_device(app.train.device)
     prepare(device)
     log.info("training on %s", describe(device))
+    unseen = unseen_gpus_warning(device, os.environ)
+    if unseen:
+        log.warning(unseen)
     # What is computed depends on the device kind, not on how it was asked for: "auto" on
     # a CPU machine and "cpu" share checkpoints, a CPU and a GPU run do not.
     resolved["train"] = {**resolved["train"], "device": device.type}

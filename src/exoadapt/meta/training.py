@@ -51,8 +51,7 @@ import torch
 from exoadapt.dataset.sampler import MetaBatch, MetaBatchSampler, read_shards
 from exoadapt.dataset.windows import MANIFEST_NAME, Normalisation, WindowSpec
 from exoadapt.errors import InputError
-from exoadapt.io import atomic_path
-from exoadapt.meta.checkpoint import read_model_file
+from exoadapt.meta.checkpoint import read_model_file, save_document
 from exoadapt.meta.device import check_device_name
 from exoadapt.meta.maml import MAML, windows_loss_at
 from exoadapt.model.rollout import VelocityRule
@@ -253,8 +252,7 @@ def save_checkpoint(
         "learner": learner.state_dict(),  # the generator's state is a uint8 tensor
         "history": [asdict(record) for record in history],
     }
-    with atomic_path(path) as temporary:
-        torch.save(document, temporary)
+    save_document(path, document)
 
 
 def load_checkpoint(
