@@ -547,10 +547,9 @@ class MAML:
 
     def draw_noise(self) -> torch.Tensor:
         latent = self.network.config.latent_dim
-        noise = draw_noise(
+        return draw_noise(
             self.generator, self.config.tasks_per_batch, self.config.inner_steps, latent
-        )
-        return noise.to(self.device)
+        )  # on the CPU: meta_loss moves it
 
     def meta_loss(
         self, batch: MetaBatch, noise: torch.Tensor
