@@ -295,28 +295,35 @@ def fresh_sweep_store(work: Path) -> None:
     write_store_record(record, work / "results/mlflow/store.ready")
 
 
-@pytest.fixture(scope="module")
-def swept(dataset, tmp_path_factory) -> Path:
-    """A 2-trial grid sweep run as a user runs it, in a fresh store under a temporary
-    working directory."""
-    work = tmp_path_factory.mktemp("sweep")
+def run_tiny_sweep(work: Path, dataset: Path, *overrides: str, timeout: float = 240) -> None:
+    """Two trials of the grid in sweep/grid.yaml on the tiny network, run as a user runs
+    them (``python -m exoadapt.meta.train --multirun``) in ``work``, in a fresh store there;
+    ``overrides`` e.g. choose the launcher."""
     fresh_sweep_store(work)
     command = [
         sys.executable,
         "-m",
         "exoadapt.meta.train",
-        "--multirun",  # the grid in sweep/grid.yaml, two trials of it from the command line
+        "--multirun",
         "experiment=tiny",
         "sweep=grid",
         "maml.inner_lr=0.005,0.01",
         "maml.outer_lr=0.001",
         f"data.dataset_dir={dataset}",
+        *overrides,
     ]
     environment = {**os.environ, "PYTHONPATH": str(REPO_ROOT / "src")}
     done = subprocess.run(
-        command, cwd=work, env=environment, capture_output=True, text=True, timeout=240
+        command, cwd=work, env=environment, capture_output=True, text=True, timeout=timeout
     )
-    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
+
+
+@pytest.fixture(scope="module")
+def swept(dataset, tmp_path_factory) -> Path:
+    """A 2-trial grid sweep in a fresh store under a temporary working directory."""
+    work = tmp_path_factory.mktemp("sweep")
+    run_tiny_sweep(work, dataset)
     return work
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import filecmp
 import json
-import os
 import re
 import shutil
 import subprocess
@@ -19,7 +18,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from test_meta_train import dataset, fresh_sweep_store  # noqa: F401 (dataset: a fixture)
+from test_meta_train import dataset, run_tiny_sweep  # noqa: F401 (dataset: a fixture)
 
 from exoadapt.paths import REPO_ROOT
 from exoadapt.workflow_api import run
@@ -154,26 +153,14 @@ def test_a_reduced_all_on_slurm_equals_a_local_run(tmp_path):
 def test_a_sweep_runs_its_trials_as_slurm_jobs(tmp_path, dataset):  # noqa: F811
     """The grid sweep of config/train/sweep/grid.yaml, two trials, launched by Hydra's
     submitit launcher (config/train/hydra/launcher/slurm.yaml) on the tiny network."""
-    fresh_sweep_store(tmp_path)
-    command = [
-        sys.executable,
-        "-m",
-        "exoadapt.meta.train",
-        "--multirun",
-        "experiment=tiny",
-        "sweep=grid",
+    run_tiny_sweep(
+        tmp_path,
+        dataset,
         "hydra/launcher=slurm",
         "hydra.launcher.mem_gb=2",
         "hydra.launcher.timeout_min=20",
-        "maml.inner_lr=0.005,0.01",
-        "maml.outer_lr=0.001",
-        f"data.dataset_dir={dataset}",
-    ]
-    environment = {**os.environ, "PYTHONPATH": str(REPO_ROOT / "src")}
-    done = subprocess.run(
-        command, cwd=tmp_path, env=environment, capture_output=True, text=True, timeout=900
+        timeout=900,
     )
-    assert done.returncode == 0, (done.stdout + done.stderr)[-4000:]
     summary = json.loads((tmp_path / "results/train/sweeps/best.json").read_text())
     assert summary["trials"] == 2
     # submitit's folders are named by SLURM job id, an array's tasks <array id>_<task>;
