@@ -15,6 +15,7 @@ from test_subjects import PROTOCOL, run_unit, unit_of
 from exoadapt.control.telemetry import read_telemetry
 from exoadapt.io import atomic_write_json
 from exoadapt.subjects.ablation import ablation_table, read_rows
+from exoadapt.subjects.ablation import condition_rows as ablation_rows
 from exoadapt.subjects.conditions import (
     ABLATION_ORDER,
     ABLATIONS,
@@ -25,7 +26,7 @@ from exoadapt.subjects.conditions import (
     effects_table,
     run_condition,
 )
-from exoadapt.subjects.physiology import unit_physiology
+from exoadapt.subjects.physiology import METABOLIC, unit_physiology
 from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol
 from exoadapt.subjects.sessions import read_json
 from exoadapt.twin.parameters import read_twin
@@ -135,3 +136,33 @@ def test_an_ablation_runs_through_the_same_runner_and_makes_its_table(
     )
     tracking = table[table["measure"] == "tracking_error_rad"].set_index("condition")
     assert np.isnan(tracking.loc["no_device", "mean"])
+    stops = table[table["measure"] == "early_stop_fraction"].set_index("condition")
+    assert (stops.drop(index="no_device")["mean"] == 0).all()  # every trial ran to its end
+    assert np.isnan(stops.loc["no_device", "mean"])
+
+
+def _unit_files(stop_reasons):
+    """A powered unit's summary and physiology with one arm's trials ending as given."""
+    trials = [{"trial": "familiarisation_1", "scored": False, "stop_reason": "end_of_session"}]
+    trials += [
+        {"trial": f"assisted_{i}", "scored": True, "stop_reason": reason}
+        for i, reason in enumerate(stop_reasons, start=1)
+    ]
+    arm = {
+        "rms_tracking_error_rad": 0.01,
+        "rms_forecast_error_rad": 0.001,
+        "human_rms_torque_nm": 2.0,
+        "unassisted_rms_torque_nm": 3.0,
+        "trials": trials,
+    }
+    summary = {"subject": "S01", "task": "ok_gesture", "per_arm": {"right": arm}}
+    measures = {
+        name: {"assisted": 0.1, "unassisted": 0.2} for name in ("semg_BRD", "semg_TRI", METABOLIC)
+    }
+    return summary, {"per_arm": {"right": {"measures": measures}}}
+
+
+def test_the_ablation_table_counts_the_scored_trials_a_safety_stop_ended():
+    summary, physiology = _unit_files(["end_of_session", "position_out_of_range"])
+    (row,) = ablation_rows("constant_velocity", summary, physiology)
+    assert row["early_stop_fraction"] == 0.5  # the unscored familiarisation is not counted

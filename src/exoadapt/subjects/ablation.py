@@ -9,7 +9,9 @@ Per condition and measure: the mean over units (subject, task and arm) with a St
 (condition minus the other, the same units) with theirs. Measures: the tracking error as
 the paper defines it and the forecast error (rad; none without a device or a reference),
 the wearer's RMS elbow torque, the brachioradialis and triceps sEMG levels (MVC fractions)
-and the elbow muscles' metabolic power, each the mean over the scored trials.
+and the elbow muscles' metabolic power, each the mean over the scored trials; and the
+fraction of scored trials a safety stop ended early (such a trial is scored over the time it
+ran, so a condition that stops often is compared on shorter trials).
 """
 
 from __future__ import annotations
@@ -31,7 +33,10 @@ MEASURES: Mapping[str, str] = {
     "semg_TRI": "MVC fraction",
     "metabolic_w": "W",
 }
+# The table's also say how often a condition's trials ended early (not in the figure).
+TABLE_MEASURES: Mapping[str, str] = {**MEASURES, "early_stop_fraction": "fraction of trials"}
 UNIT_KEYS = ("subject", "task", "arm")
+COMPLETE = "end_of_session"
 REFERENCES = ("gravity_only", "meta_learned")
 
 
@@ -41,6 +46,8 @@ def condition_rows(condition: str, summary: dict, physiology: dict) -> list[dict
     rows = []
     for arm, values in summary["per_arm"].items():
         measures = physiology["per_arm"][arm]["measures"]
+        scored = [trial for trial in values["trials"] if trial["scored"]]
+        stopped = sum(trial["stop_reason"] != COMPLETE for trial in scored)
         rows.append(
             {
                 "condition": condition,
@@ -53,6 +60,7 @@ def condition_rows(condition: str, summary: dict, physiology: dict) -> list[dict
                 "semg_BRD": measures["semg_BRD"]["assisted"],
                 "semg_TRI": measures["semg_TRI"]["assisted"],
                 "metabolic_w": measures[METABOLIC]["assisted"],
+                "early_stop_fraction": stopped / len(scored) if scored else np.nan,
             }
         )
     return rows
@@ -75,6 +83,7 @@ def no_device_rows(summary: dict, physiology: dict) -> list[dict]:
                 "semg_BRD": measures["semg_BRD"]["unassisted"],
                 "semg_TRI": measures["semg_TRI"]["unassisted"],
                 "metabolic_w": measures[METABOLIC]["unassisted"],
+                "early_stop_fraction": np.nan,
             }
         )
     return rows
@@ -102,7 +111,7 @@ def ablation_table(rows: pd.DataFrame, order: Iterable[str]) -> pd.DataFrame:
         if condition not in indexed:
             continue
         current = indexed[condition]
-        for measure, unit in MEASURES.items():
+        for measure, unit in TABLE_MEASURES.items():
             mean, low, high, units = _mean_interval(current[measure].to_numpy(float))
             row = {
                 "condition": condition,
