@@ -14,7 +14,13 @@ from test_subjects import PROTOCOL, run_unit, unit_of
 
 from exoadapt.control.telemetry import read_telemetry
 from exoadapt.io import atomic_write_json
-from exoadapt.subjects.ablation import ablation_table, read_rows
+from exoadapt.subjects.ablation import (
+    ablation_figure,
+    ablation_table,
+    ablation_tables,
+    no_device_rows,
+    read_rows,
+)
 from exoadapt.subjects.ablation import condition_rows as ablation_rows
 from exoadapt.subjects.conditions import (
     ABLATION_ORDER,
@@ -141,7 +147,7 @@ def test_an_ablation_runs_through_the_same_runner_and_makes_its_table(
     assert np.isnan(stops.loc["no_device", "mean"])
 
 
-def _unit_files(stop_reasons):
+def _unit_files(stop_reasons, subject="S01"):
     """A powered unit's summary and physiology with one arm's trials ending as given."""
     trials = [{"trial": "familiarisation_1", "scored": False, "stop_reason": "end_of_session"}]
     trials += [
@@ -155,7 +161,7 @@ def _unit_files(stop_reasons):
         "unassisted_rms_torque_nm": 3.0,
         "trials": trials,
     }
-    summary = {"subject": "S01", "task": "ok_gesture", "per_arm": {"right": arm}}
+    summary = {"subject": subject, "task": "ok_gesture", "per_arm": {"right": arm}}
     measures = {
         name: {"assisted": 0.1, "unassisted": 0.2} for name in ("semg_BRD", "semg_TRI", METABOLIC)
     }
@@ -166,3 +172,19 @@ def test_the_ablation_table_counts_the_scored_trials_a_safety_stop_ended():
     summary, physiology = _unit_files(["end_of_session", "position_out_of_range"])
     (row,) = ablation_rows("constant_velocity", summary, physiology)
     assert row["early_stop_fraction"] == 0.5  # the unscored familiarisation is not counted
+
+
+def test_the_fair_comparison_leaves_out_every_unit_a_condition_stopped_early():
+    rows = []
+    for subject, reasons in (("S01", ["end_of_session"]), ("S02", ["position_out_of_range"])):
+        rows += no_device_rows(*_unit_files(["end_of_session"], subject))
+        rows += ablation_rows("meta_learned", *_unit_files(["end_of_session"], subject))
+        rows += ablation_rows("gravity_only", *_unit_files(reasons, subject))
+    tables = ablation_tables(pd.DataFrame(rows), ABLATION_ORDER)
+    torque = tables[tables["measure"] == "human_rms_torque_nm"]
+    assert torque.groupby("units_set")["units"].max().to_dict() == {"all": 2, "completed": 1}
+    # S02 goes for every condition, not only for the one that stopped.
+    completed = torque[torque["units_set"] == "completed"].set_index("condition")
+    assert (completed["units"] == 1).all()
+    figure = ablation_figure(tables, "test")  # drawn from the completed units, and says so
+    assert "the 1 of 2 units" in figure.texts[0].get_text()

@@ -10,8 +10,10 @@ Per condition and measure: the mean over units (subject, task and arm) with a St
 the paper defines it and the forecast error (rad; none without a device or a reference),
 the wearer's RMS elbow torque, the brachioradialis and triceps sEMG levels (MVC fractions)
 and the elbow muscles' metabolic power, each the mean over the scored trials; and the
-fraction of scored trials a safety stop ended early (such a trial is scored over the time it
-ran, so a condition that stops often is compared on shorter trials).
+fraction of scored trials a safety stop ended early. Such a trial is scored over the time it
+ran, so a condition that stops often is compared on shorter trials; the table therefore
+comes twice (column ``units_set``): over every unit (``all``) and over the units on which
+every condition's scored trials ran to their end (``completed``), the fair comparison.
 """
 
 from __future__ import annotations
@@ -134,6 +136,24 @@ def ablation_table(rows: pd.DataFrame, order: Iterable[str]) -> pd.DataFrame:
     return pd.DataFrame(table)
 
 
+def completed_units(rows: pd.DataFrame) -> pd.DataFrame:
+    """``rows`` without the units (subject, task, arm) on which any condition's scored
+    trial ended early."""
+    stopped = rows.groupby(list(UNIT_KEYS))["early_stop_fraction"].max() > 0
+    keep = ~rows.set_index(list(UNIT_KEYS)).index.isin(stopped[stopped].index)
+    return rows[keep].reset_index(drop=True)
+
+
+def ablation_tables(rows: pd.DataFrame, order: Iterable[str]) -> pd.DataFrame:
+    """The table over every unit, then over the completed ones (column ``units_set``)."""
+    tables = []
+    for name, subset in (("all", rows), ("completed", completed_units(rows))):
+        table = ablation_table(subset, order)
+        table.insert(0, "units_set", name)
+        tables.append(table)
+    return pd.concat(tables, ignore_index=True)
+
+
 def read_rows(
     study: Iterable[tuple[Path, Path]],
     ablations: Iterable[tuple[str, Path]],
@@ -175,12 +195,16 @@ TITLES = {
 }
 
 
-def ablation_figure(table: pd.DataFrame, note: str):
-    """One panel per measure: each condition's mean with its 95 % interval."""
+def ablation_figure(tables: pd.DataFrame, note: str):
+    """One panel per measure: each condition's mean with its 95 % interval over the
+    completed units (``ablation_tables``: the fair comparison)."""
     import matplotlib.pyplot as plt
 
     from exoadapt.analysis.style import STYLE
 
+    table = tables[tables["units_set"] == "completed"]
+    counts = tables[tables["measure"] == "human_rms_torque_nm"].groupby("units_set")["units"]
+    completed, every = int(counts.max()["completed"]), int(counts.max()["all"])
     with plt.rc_context(STYLE):
         figure, axes = plt.subplots(2, 3, figsize=(9.0, 5.2))
         for axis, measure in zip(axes.flat, MEASURES, strict=True):
@@ -202,6 +226,9 @@ def ablation_figure(table: pd.DataFrame, note: str):
                 positions, [LABELS[c] for c in rows["condition"]], rotation=35, ha="right"
             )
             axis.set_title(TITLES[measure])
-        figure.suptitle(f"Ablations, mean and 95 % interval over subject, task and arm ({note})")
+        figure.suptitle(
+            f"Ablations, mean and 95 % interval over the {completed} of {every} units (subject,"
+            f" task, arm) on which every condition's trials ran to their end ({note})"
+        )
         figure.tight_layout()
     return figure
