@@ -35,7 +35,7 @@ MEASURES: Mapping[str, str] = {
     "semg_TRI": "MVC fraction",
     "metabolic_w": "W",
 }
-# The table's also say how often a condition's trials ended early (not in the figure).
+# The table also says how often a condition's trials ended early (the figure does not).
 TABLE_MEASURES: Mapping[str, str] = {**MEASURES, "early_stop_fraction": "fraction of trials"}
 UNIT_KEYS = ("subject", "task", "arm")
 COMPLETE = "end_of_session"
@@ -203,8 +203,8 @@ def ablation_figure(tables: pd.DataFrame, note: str):
     from exoadapt.analysis.style import STYLE
 
     table = tables[tables["units_set"] == "completed"]
-    counts = tables[tables["measure"] == "human_rms_torque_nm"].groupby("units_set")["units"]
-    completed, every = int(counts.max()["completed"]), int(counts.max()["all"])
+    counts = tables.groupby("units_set")["units"].max()
+    completed, every = int(counts["completed"]), int(counts["all"])
     with plt.rc_context(STYLE):
         figure, axes = plt.subplots(2, 3, figsize=(9.0, 5.2))
         for axis, measure in zip(axes.flat, MEASURES, strict=True):
