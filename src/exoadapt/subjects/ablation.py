@@ -228,7 +228,7 @@ def ablation_figure(tables: pd.DataFrame, note: str):
             axis.set_title(TITLES[measure])
         figure.suptitle(
             f"Ablations, mean and 95 % interval over the {completed} of {every} units (subject,"
-            f" task, arm) on which every condition's trials ran to their end ({note})"
+            f" task, arm)\non which every condition's trials ran to their end ({note})"
         )
         figure.tight_layout()
     return figure
