@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from exoadapt.control.session import END_OF_SESSION
 from exoadapt.subjects.physiology import METABOLIC
 
 MEASURES: Mapping[str, str] = {
@@ -38,7 +39,6 @@ MEASURES: Mapping[str, str] = {
 # The table also says how often a condition's trials ended early (the figure does not).
 TABLE_MEASURES: Mapping[str, str] = {**MEASURES, "early_stop_fraction": "fraction of trials"}
 UNIT_KEYS = ("subject", "task", "arm")
-COMPLETE = "end_of_session"
 REFERENCES = ("gravity_only", "meta_learned")
 
 
@@ -49,7 +49,7 @@ def condition_rows(condition: str, summary: dict, physiology: dict) -> list[dict
     for arm, values in summary["per_arm"].items():
         measures = physiology["per_arm"][arm]["measures"]
         scored = [trial for trial in values["trials"] if trial["scored"]]
-        stopped = sum(trial["stop_reason"] != COMPLETE for trial in scored)
+        stopped = sum(trial["stop_reason"] != END_OF_SESSION for trial in scored)
         rows.append(
             {
                 "condition": condition,

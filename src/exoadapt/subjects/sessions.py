@@ -30,6 +30,7 @@ from exoadapt.control.device import Device
 from exoadapt.control.emulator import MotorEmulator
 from exoadapt.control.plant import ElbowPlant
 from exoadapt.control.runner import SessionPaths, SessionRequest, run_session
+from exoadapt.control.session import END_OF_SESSION
 from exoadapt.control.telemetry import read_telemetry
 from exoadapt.errors import InputError
 from exoadapt.io import atomic_path, atomic_write_json
@@ -307,7 +308,7 @@ def import_trials(
 
 
 def _check_complete(outcome: SessionOutcome) -> None:
-    if outcome.summary["stop_reason"] != "end_of_session":
+    if outcome.summary["stop_reason"] != END_OF_SESSION:
         raise RuntimeError(
             f"{outcome.folder}: the session stopped early "
             f"({outcome.summary['stop_reason']}: {outcome.summary['stop_message']})"
