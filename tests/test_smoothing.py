@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.signal import savgol_filter
 
-from exoadapt.smoothing import noise_sigma, savgol_trace, sure_savgol
+from exoadapt.smoothing import noise_sigma, savgol_trace, sure_savgol, sure_savgol_many
 
 WINDOWS = tuple(range(5, 40, 2))
 
@@ -69,3 +69,35 @@ def test_non_finite_values_are_refused():
     values[4, 1] = np.nan
     with pytest.raises(ValueError, match="finite"):
         sure_savgol(values, 0.01, WINDOWS, 2)
+
+
+def _one_block_at_a_time(values, sigma, windows, polyorder):
+    """The search written out for one block alone: the numbers sure_savgol_many must give."""
+    baseline = values.size * sigma**2
+    best_risk, best, best_window = baseline, values.copy(), 1
+    for window in windows:
+        if window % 2 == 0 or window <= polyorder or window > len(values):
+            continue
+        smoothed = savgol_filter(values, window, polyorder, axis=0)
+        trace = savgol_trace(len(values), window, polyorder) * (values.size // len(values))
+        risk = float(np.sum((values - smoothed) ** 2)) + 2 * sigma**2 * trace - baseline
+        if risk < best_risk:
+            best_risk, best, best_window = risk, smoothed, window
+    return best, best_window
+
+
+def test_blocks_smoothed_together_get_their_own_windows_and_the_same_numbers_as_alone():
+    rng = np.random.default_rng(5)
+    sigma = 0.004
+    blocks = [
+        _signal(frequency) + rng.normal(0, sigma, (300, 2)) for frequency in (0.2, 1.0, 3.0)
+    ] + [rng.normal(0.0, 1.0, (300, 2))]  # no smooth part: left alone
+    together = sure_savgol_many(blocks, sigma, WINDOWS, 2)
+    windows = [window for _, window in together]
+    assert windows[0] > windows[1] > windows[2] > 1 and windows[3] == 1
+    for block, (smoothed, window) in zip(blocks, together, strict=True):
+        alone, alone_window = _one_block_at_a_time(block, sigma, WINDOWS, 2)
+        assert window == alone_window
+        assert smoothed.tobytes() == alone.tobytes()  # bit for bit, not approximately
+        assert sure_savgol(block, sigma, WINDOWS, 2)[0].tobytes() == alone.tobytes()
+    assert sure_savgol_many([], sigma, WINDOWS, 2) == []

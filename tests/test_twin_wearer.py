@@ -14,6 +14,7 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from scipy.interpolate import CubicSpline
 
 from exoadapt.anthropometry import arm_segments, gravity_model, subject_profile
 from exoadapt.control import emulator as emulator_module
@@ -41,6 +42,7 @@ from exoadapt.twin.wearer import (
     IntendedMotion,
     LimbDynamics,
     Wearer,
+    assistance_features,
     configure_device,
     configure_plant,
     intended_motion,
@@ -91,6 +93,24 @@ def test_the_intended_motion_brings_the_shoulders_flexion(catalogue):
     upright = intent.upright()
     np.testing.assert_array_equal(upright.q, intent.q)
     assert not upright.shoulder.any()
+
+
+def test_the_wearers_per_step_arithmetic_is_scipys_and_numpys_bit_for_bit(catalogue):
+    # state, shoulder_at and AssistanceModel.torque skip the libraries' per-call set-up
+    # (once per physics step); the numbers must be the libraries' own, to the last bit.
+    person, task = catalogue.cohort["S01"], catalogue.tasks["lift_water_bucket_20kg"]
+    intent = intended_motion(task, person, "right", 7, "trial-1", SPAN, max_duration_s=8)
+    rng = np.random.default_rng(3)
+    times = np.concatenate([intent.times, rng.uniform(-0.5, 8.5, 3000), np.arange(0, 8, 1e-3)])
+    spline = CubicSpline(intent.times, intent.q, bc_type="clamped")
+    for t in times.tolist():
+        if intent.times[0] < t < intent.times[-1]:
+            assert intent.state(t) == (float(spline(t)), float(spline(t, 1)), float(spline(t, 2)))
+        assert intent.shoulder_at(t) == float(np.interp(t, intent.times, intent.shoulder))
+    model = AssistanceModel(tuple(rng.normal(size=13)), tuple(rng.normal(size=13)))
+    weights = np.asarray(model.fast) + np.asarray(model.slow)
+    for q, dq in zip(rng.uniform(-0.5, 3.0, 500), rng.normal(0, 3, 500), strict=True):
+        assert model.torque(q, dq) == float(assistance_features(q, dq)[0] @ weights)
 
 
 def test_the_plant_carries_the_subjects_limb_and_load(catalogue):

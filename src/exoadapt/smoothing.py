@@ -63,19 +63,42 @@ def sure_savgol(
     """``values`` (T, ...) smoothed along axis 0 with the candidate window (odd, > polyorder)
     of lowest SURE, or left as they are (window 1) when smoothing does not pay. Returns
     (smoothed copy, window used)."""
-    values = np.asarray(values, dtype=np.float64)
+    return sure_savgol_many([values], sigma, windows, polyorder)[0]
+
+
+def sure_savgol_many(
+    blocks: list[np.ndarray], sigma: float, windows: tuple[int, ...], polyorder: int
+) -> list[tuple[np.ndarray, int]]:
+    """``sure_savgol`` of each block (all of one shape (T, ...)), the window picked per
+    block. The search filters all blocks together, one call per candidate window, where
+    one call per block and window spent most of its time in the filter's set-up; each
+    block's output is then its own call with the window picked, the very numbers
+    ``sure_savgol`` alone gives (filtering together moves the edge fits' last bits)."""
+    if not blocks:
+        return []
+    values = np.stack([np.asarray(block, dtype=np.float64) for block in blocks], axis=-1)
     if not np.all(np.isfinite(values)):
         raise ValueError("sure_savgol needs finite values (smooth each run of them)")
     length = values.shape[0]
+    size = values[..., 0].size
     variance = float(sigma) ** 2
-    baseline = values.size * variance  # n sigma^2, also the risk of not smoothing
-    best_risk, best, best_window = baseline, values, 1
+    baseline = size * variance  # n sigma^2, also the risk of not smoothing
+    originals = [np.ascontiguousarray(values[..., k]) for k in range(len(blocks))]
+    best = [(baseline, 1)] * len(blocks)  # (risk, window) per block
     for window in windows:
         if window % 2 == 0 or window <= polyorder or window > length:
             continue
         smoothed = savgol_filter(values, window, polyorder, axis=0)
-        trace = savgol_trace(length, window, polyorder) * (values.size // length)
-        risk = float(np.sum((values - smoothed) ** 2)) + 2 * variance * trace - baseline
-        if risk < best_risk:
-            best_risk, best, best_window = risk, smoothed, window
-    return best.copy() if best is values else best, best_window
+        trace = savgol_trace(length, window, polyorder) * (size // length)
+        for k, original in enumerate(originals):
+            residual = original - smoothed[..., k]
+            risk = float(np.sum(residual**2)) + 2 * variance * trace - baseline
+            if risk < best[k][0]:
+                best[k] = (risk, window)
+    return [
+        (
+            original.copy() if window == 1 else savgol_filter(original, window, polyorder, axis=0),
+            window,
+        )
+        for original, (_, window) in zip(originals, best, strict=True)
+    ]

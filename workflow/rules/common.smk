@@ -14,6 +14,12 @@ from exoadapt.schema import describe, validation_error_in
 
 REPO = Path(workflow.basedir)
 
+# The chain every result waits for (motion, retargeting, dataset, training, evaluation)
+# goes first whenever it has a job ready; the sessions that need no trained model (the
+# demonstrations, the unassisted baselines) fill the core that single-threaded training
+# leaves free, instead of holding the chain up while both cores are busy.
+CRITICAL_PATH_PRIORITY = 10
+
 
 def _config_sources():
     files = [REPO / "config" / "config.yaml", *workflow.config_settings.configfiles]

@@ -84,6 +84,7 @@ rule dataset:
         dpi=config["figures"]["dpi"],
     log:
         "results/logs/dataset/dataset.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
         "../scripts/build_dataset.py"

@@ -18,6 +18,7 @@ rule synthetic_performer:
         seed=config["seed"],
     log:
         "results/logs/motion/synthetic/{performer}.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
         "../scripts/synthetic_performer.py"
@@ -35,6 +36,7 @@ rule import_motion:
         entry=lambda wildcards: real_entry(wildcards).to_params(),
     log:
         "results/logs/motion/{source}/{clip}.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
         "../scripts/import_motion.py"

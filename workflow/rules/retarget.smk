@@ -13,6 +13,7 @@ rule human_model:
         performer="|".join(CATALOGUE.cohort.ids),
     log:
         "results/logs/models/{performer}.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
         "../scripts/human_model.py"
@@ -37,6 +38,7 @@ rule retarget_clip:
         keypoint_window_s=keypoint_window,
     log:
         "results/logs/retarget/{source}/{clip}.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
         "../scripts/retarget_clip.py"
@@ -60,6 +62,7 @@ rule retarget_performer:
         keypoint_window_s=source_keypoint_window(SYNTHETIC_SOURCE),
     log:
         f"results/logs/retarget/{SYNTHETIC_SOURCE}/{{performer}}.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
         "../scripts/retarget_performer.py"

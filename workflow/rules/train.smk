@@ -13,6 +13,7 @@ rule mlflow_init:
         experiments=config["mlflow"]["experiments"],
     log:
         "results/logs/train/mlflow_init.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
         "../scripts/mlflow_init.py"
@@ -92,6 +93,7 @@ rule meta_train:
         checkpoints=f"{TRAIN_ROOT}/checkpoints",
     log:
         "results/logs/train/meta_train.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     shell:
         TRAIN_SHELL
@@ -118,6 +120,7 @@ rule pretrain:
         checkpoints=f"{TRAIN_ROOT}/checkpoints",
     log:
         "results/logs/train/pretrain.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     shell:
         TRAIN_SHELL
@@ -207,6 +210,7 @@ rule evaluate:
         dpi=config["figures"]["dpi"],
     log:
         "results/logs/train/evaluate.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
         "../scripts/evaluate.py"

@@ -18,6 +18,7 @@ rule video_landmarks:
         estimator_code=ESTIMATOR_CODE_DIGEST,
     log:
         "results/logs/video/{clip}/landmarks.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     shell:
         "PYTHONPATH={params.src:q} {params.python:q} -m exoadapt.video.estimate "
@@ -37,6 +38,7 @@ rule video_to_smpl:
         settings=VIDEO_SETTINGS.to_params(),
     log:
         "results/logs/video/{clip}/to_smpl.log",
+    priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
         "../scripts/video_to_smpl.py"

@@ -58,7 +58,7 @@ from exoadapt.retarget.model import (
     person_model_spec,
     to_zup,
 )
-from exoadapt.smoothing import noise_sigma, sure_savgol
+from exoadapt.smoothing import noise_sigma, sure_savgol_many
 from exoadapt.timeseries import runs
 
 DEFAULT_BODY_MASS_KG = 70.0  # for recordings of unknown people: only the model's inertia uses it
@@ -153,12 +153,22 @@ def smooth_keypoints(joints: np.ndarray, fps: float, settings: RetargetSettings)
     except ValueError:  # too few frames in a row anywhere: nothing to smooth
         return joints
     smoothed = joints.copy()
+    # The joints seen over the same frames are smoothed together (one filter call per
+    # window for all of them); each still gets its own window.
+    by_run: dict[tuple[int, int], list[int]] = {}
     for joint in range(joints.shape[1]):
         for start, stop in runs(np.isfinite(joints[:, joint]).all(axis=1)):
             if stop - start >= windows[0]:
-                smoothed[start:stop, joint], _ = sure_savgol(
-                    joints[start:stop, joint], sigma, windows, settings.keypoint_polyorder
-                )
+                by_run.setdefault((start, stop), []).append(joint)
+    for (start, stop), members in by_run.items():
+        results = sure_savgol_many(
+            [joints[start:stop, joint] for joint in members],
+            sigma,
+            windows,
+            settings.keypoint_polyorder,
+        )
+        for joint, (values, _) in zip(members, results, strict=True):
+            smoothed[start:stop, joint] = values
     return smoothed
 
 

@@ -41,8 +41,10 @@ reference makes the device push elsewhere, the feedback resists, and the effort 
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -74,6 +76,18 @@ class IntendedMotion:
     q: NDArray[np.float64]
     shoulder: NDArray[np.float64]
     _spline: CubicSpline = field(repr=False, compare=False)
+    # The same numbers as Python lists, for ``state`` and ``shoulder_at``, called once per
+    # physics step: scipy's and numpy's per-call set-up cost more than their arithmetic.
+    _breaks: list[float] = field(init=False, repr=False, compare=False)
+    _pieces: list[tuple[float, float, float, float]] = field(init=False, repr=False, compare=False)
+    _shoulder: list[float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # field(init=False) on a frozen dataclass: set once, here.
+        object.__setattr__(self, "_breaks", [float(t) for t in self.times])
+        pieces = list(zip(*(row.tolist() for row in self._spline.c), strict=True))
+        object.__setattr__(self, "_pieces", pieces)
+        object.__setattr__(self, "_shoulder", [float(a) for a in self.shoulder])
 
     @classmethod
     def of(
@@ -94,8 +108,18 @@ class IntendedMotion:
         return cls(times, q, shoulder, CubicSpline(times, q, bc_type="clamped"))
 
     def shoulder_at(self, t: float) -> float:
-        """The shoulder's flexion at ``t`` (linear between samples, held at the ends)."""
-        return float(np.interp(t, self.times, self.shoulder))
+        """The shoulder's flexion at ``t`` (linear between samples, held at the ends): the
+        arithmetic of ``np.interp``, bit for bit, without its per-call set-up."""
+        breaks, angles = self._breaks, self._shoulder
+        if t <= breaks[0]:
+            return angles[0]
+        if t >= breaks[-1]:
+            return angles[-1]
+        j = bisect_right(breaks, t) - 1
+        if breaks[j] == t:
+            return angles[j]
+        slope = (angles[j + 1] - angles[j]) / (breaks[j + 1] - breaks[j])
+        return slope * (t - breaks[j]) + angles[j]
 
     def upright(self) -> IntendedMotion:
         """The same elbow motion with the upper arm hanging still."""
@@ -111,8 +135,17 @@ class IntendedMotion:
             return float(self.q[0]), 0.0, 0.0
         if t >= self.times[-1]:
             return float(self.q[-1]), 0.0, 0.0
-        spline = self._spline
-        return float(spline(t)), float(spline(t, 1)), float(spline(t, 2))
+        # The spline's piece at t, evaluated with scipy's own order of operations (its
+        # PPoly.__call__, bit for bit), value and both derivatives from one lookup.
+        breaks = self._breaks
+        piece = min(bisect_right(breaks, t) - 1, len(breaks) - 2)
+        c3, c2, c1, c0 = self._pieces[piece]
+        s = t - breaks[piece]
+        s2 = s * s
+        q = 0.0 + c0 + c1 * s + c2 * s2 + c3 * (s2 * s)
+        dq = 0.0 + c1 + c2 * s * 2.0 + c3 * s2 * 3.0
+        ddq = 0.0 + c2 * 2.0 + c3 * s * 6.0
+        return q, dq, ddq
 
     def table(self) -> pd.DataFrame:
         """An elbow table (``exoadapt.retarget.contract``) of this motion, both arms equal."""
@@ -335,11 +368,20 @@ def assistance_features(q: NDArray[np.float64], dq: NDArray[np.float64]) -> NDAr
     """(n, 2 + primitives): the state the wearer's model of the device's torque is a
     function of: 1, dq, and a Gaussian of q around each centre."""
     q, dq = np.atleast_1d(np.asarray(q, float)), np.atleast_1d(np.asarray(dq, float))
-    centres = np.asarray(PRIMITIVE_CENTRES_RAD)
-    bumps = np.exp(-0.5 * ((q[:, None] - centres[None, :]) / PRIMITIVE_WIDTH_RAD) ** 2)
+    bumps = np.exp(-0.5 * ((q[:, None] - _CENTRES[None, :]) / PRIMITIVE_WIDTH_RAD) ** 2)
     return np.column_stack([np.ones_like(q), dq, bumps])
 
 
+def _state_features(q: float, dq: float) -> NDArray[np.float64]:
+    """``assistance_features`` of one state, (2 + primitives,): the same numbers, without
+    the array set-up (the wearer asks once per physics step)."""
+    features = np.empty(FEATURE_COUNT)
+    features[0], features[1] = 1.0, dq
+    features[2:] = np.exp(-0.5 * ((q - _CENTRES) / PRIMITIVE_WIDTH_RAD) ** 2)
+    return features
+
+
+_CENTRES = np.asarray(PRIMITIVE_CENTRES_RAD)
 FEATURE_COUNT = 2 + len(PRIMITIVE_CENTRES_RAD)
 ZERO_WEIGHTS = (0.0,) * FEATURE_COUNT
 
@@ -401,12 +443,14 @@ class AssistanceModel:
         if len(self.fast) != FEATURE_COUNT or len(self.slow) != FEATURE_COUNT:
             raise ValueError(f"an assistance model has {FEATURE_COUNT} weights per process")
 
-    @property
+    @cached_property
     def weights(self) -> NDArray[np.float64]:
-        return np.asarray(self.fast) + np.asarray(self.slow)
+        weights = np.asarray(self.fast) + np.asarray(self.slow)
+        weights.setflags(write=False)  # cached: shared by every call
+        return weights
 
     def torque(self, q: float, dq: float) -> float:
-        return float(assistance_features(q, dq)[0] @ self.weights)
+        return float(_state_features(q, dq) @ self.weights)
 
     def updated(self, error_weights: NDArray[np.float64], rates: Adaptation) -> AssistanceModel:
         """One update of both processes by the error (the unexpected torque's fit)."""
