@@ -28,7 +28,12 @@ from exoadapt.evaluation.forecast import (
     scratch_parameters,
     zero_order_hold,
 )
-from exoadapt.evaluation.pipeline import EvaluationFiles, run_evaluation
+from exoadapt.evaluation.pipeline import (
+    BaselineFiles,
+    EvaluationFiles,
+    run_baseline_evaluation,
+    run_evaluation,
+)
 from exoadapt.evaluation.primitives import ProMPSettings
 from exoadapt.evaluation.report import headline, summarise
 from exoadapt.evaluation.run import PER_TRAJECTORY_COLUMNS
@@ -434,6 +439,34 @@ def test_the_rule_writes_its_tables_and_logs_them_to_mlflow(evaluation_inputs, t
     run_evaluation(again, TINY, seed=7, dpi=60)
     assert again.per_trajectory.read_bytes() == files.per_trajectory.read_bytes()
     assert again.table.read_bytes() == files.table.read_bytes()
+
+
+def test_the_baselines_scored_apart_give_the_very_numbers_of_one_job(evaluation_inputs, tmp_path):
+    # Rule evaluate_baselines scores every method but meta while meta-training runs; rule
+    # evaluate adds meta. The tables must be those of scoring everything in one job.
+    root, meta, pretrain, _ = evaluation_inputs
+    whole = files_under(tmp_path / "whole", root, meta, pretrain, None)
+    run_evaluation(whole, TINY, seed=7, dpi=60)
+    baselines = tmp_path / "baselines.parquet"
+    rows = run_baseline_evaluation(BaselineFiles(root, pretrain, baselines), TINY, seed=7)
+    assert "meta" not in set(rows["method"]) and "pretrain_finetune" in set(rows["method"])
+    joined = replace(
+        files_under(tmp_path / "joined", root, meta, pretrain, None), baselines=baselines
+    )
+    run_evaluation(joined, TINY, seed=7, dpi=60)
+    for name in ("per_trajectory", "table", "summary"):
+        assert getattr(joined, name).read_bytes() == getattr(whole, name).read_bytes(), name
+    # Baselines from other inputs (here another seed) are not used: scored again, the same.
+    run_baseline_evaluation(BaselineFiles(root, pretrain, baselines), TINY, seed=8)
+    stale = replace(
+        files_under(tmp_path / "stale", root, meta, pretrain, None), baselines=baselines
+    )
+    run_evaluation(stale, TINY, seed=7, dpi=60)
+    assert stale.per_trajectory.read_bytes() == whole.per_trajectory.read_bytes()
+    # A file that is not the rule's is an error naming it.
+    pd.DataFrame({"x": [1.0]}).to_parquet(baselines)
+    with pytest.raises(InputError, match=r"baselines\.parquet.*provenance"):
+        run_evaluation(replace(stale, per_trajectory=tmp_path / "x.csv"), TINY, seed=7, dpi=60)
 
 
 def test_a_bad_model_file_is_named_and_leaves_no_output(evaluation_inputs, tmp_path):

@@ -73,6 +73,7 @@ def test_dry_run_all(tmp_path):
         "mlflow_init",
         "meta_train",
         "pretrain",
+        "evaluate_baselines",
         "evaluate",
         "task_table",
         "motion_index",
@@ -600,6 +601,11 @@ def test_evaluate_reads_the_real_recordings_without_a_task(tmp_path):
     (evaluate,) = [job for job in jobs if job.rule == "evaluate"]
     assert "results/retarget/pyomeca_c3d/boxlift.parquet" in evaluate.inputs
     assert "results/motion/video/sports2d_demo.npz" in evaluate.inputs
+    # The baselines are scored apart, from the pretrained network alone, on the same data.
+    (baselines,) = [job for job in jobs if job.rule == "evaluate_baselines"]
+    assert "results/evaluation/baselines.parquet" in evaluate.inputs
+    assert "results/train/meta_training/model.pt" not in baselines.inputs
+    assert set(baselines.inputs) - {"results/train/pretraining/model.pt"} <= set(evaluate.inputs)
     off = dry_run(["evaluate"], config={"evaluation": {"real_recordings": False}}, workdir=tmp_path)
     (evaluate,) = [job for job in off if job.rule == "evaluate"]
     assert not any(path.startswith("results/retarget/") for path in evaluate.inputs)

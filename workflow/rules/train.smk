@@ -183,25 +183,50 @@ EVALUATION_OUTPUTS = {
     "summary": "results/evaluation/summary.json",
     "figure": "results/figures/evaluation.png",
 }
+EVALUATION_BASELINES = "results/evaluation/baselines.parquet"
+EVALUATION_DATA = {
+    "manifest": f"{DATASET_ROOT}/manifest.json",
+    "shards": [
+        shard_path(DATASET_ROOT, partition, task).as_posix()
+        for partition, task in DATASET_SHARDS
+        if partition == "evaluation"
+    ],
+    # The real recordings and videos, scored as protocol real_recording.
+    "real_motion": EVALUATION_REAL_CLIPS,
+    "real_tables": [
+        path.replace("results/motion/", "results/retarget/", 1).replace(".npz", ".parquet")
+        for path in EVALUATION_REAL_CLIPS
+    ],
+}
+
+
+# Every method but the meta-learned network needs only the pretrained one: scored while
+# meta-training runs, on the core it leaves idle. Rule evaluate joins them (the same
+# numbers as scoring all in one job).
+rule evaluate_baselines:
+    input:
+        **EVALUATION_DATA,
+        pretrain_model=PRETRAIN_OUTPUTS["model"],
+    output:
+        EVALUATION_BASELINES,
+    params:
+        settings=config["evaluation"],
+        seed=config["seed"],
+    log:
+        "results/logs/train/evaluate_baselines.log",
+    priority: CRITICAL_PATH_PRIORITY
+    threads: 1
+    script:
+        "../scripts/evaluate_baselines.py"
 
 
 rule evaluate:
     input:
-        manifest=f"{DATASET_ROOT}/manifest.json",
-        shards=[
-            shard_path(DATASET_ROOT, partition, task).as_posix()
-            for partition, task in DATASET_SHARDS
-            if partition == "evaluation"
-        ],
+        **EVALUATION_DATA,
+        baselines=EVALUATION_BASELINES,
         meta_model=META_TRAIN_OUTPUTS["model"],
         pretrain_model=PRETRAIN_OUTPUTS["model"],
         store=MLFLOW_READY,
-        # The real recordings and videos, scored as protocol real_recording.
-        real_motion=EVALUATION_REAL_CLIPS,
-        real_tables=[
-            path.replace("results/motion/", "results/retarget/", 1).replace(".npz", ".parquet")
-            for path in EVALUATION_REAL_CLIPS
-        ],
     output:
         **EVALUATION_OUTPUTS,
     params:

@@ -2,19 +2,9 @@
 
 from pathlib import Path
 
-from exoadapt.dataset.build import ClipFiles
-from exoadapt.evaluation.pipeline import EvaluationFiles, run_evaluation
+from exoadapt.evaluation.pipeline import EvaluationFiles, recording_files, run_evaluation
 from exoadapt.evaluation.settings import EvaluationSettings
 from exoadapt.runtime import run_rule
-
-
-def real_clips(smk) -> tuple[ClipFiles, ...]:
-    """results/motion/{source}/{clip}.npz with its retargeted table, in the rule's order."""
-    pairs = zip(smk.input.real_motion, smk.input.real_tables, strict=True)
-    return tuple(
-        ClipFiles(Path(motion).parent.name, Path(motion).stem, Path(motion), Path(table))
-        for motion, table in pairs
-    )
 
 
 def main(smk, log):
@@ -27,7 +17,8 @@ def main(smk, log):
         summary=Path(smk.output.summary),
         figure=Path(smk.output.figure),
         store_ready=Path(smk.input.store),
-        recordings=real_clips(smk),
+        recordings=recording_files(smk.input.real_motion, smk.input.real_tables),
+        baselines=Path(smk.input.baselines),
     )
     settings = EvaluationSettings.from_config(smk.params.settings)
     run_evaluation(files, settings, smk.params.seed, smk.params.dpi, threads=smk.threads)

@@ -1,5 +1,12 @@
-"""Rule evaluate, the side effects: read the dataset and the two models, score, write the
-tables, the headline, the figure, and log them all to MLflow (experiment ``evaluation``).
+"""Rules evaluate_baselines and evaluate, the side effects: read the dataset and the
+models, score, write the tables, the headline, the figure, and log them all to MLflow
+(experiment ``evaluation``).
+
+Every method but ``meta`` needs only the pretrained network, so rule evaluate_baselines
+scores them while meta-training still runs (``run_baseline_evaluation``, to a parquet file
+that keeps every bit and says what it was computed from); rule evaluate scores ``meta``
+and joins the two. The numbers are those of scoring everything in one job: each method's
+depend on its own inputs alone.
 
 Every output is written only after every score exists, each atomically, so a failure
 leaves none of them.
@@ -11,10 +18,14 @@ import hashlib
 import json
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 import torch
 
 from exoadapt.dataset.build import ClipFiles, read_recordings
@@ -24,7 +35,7 @@ from exoadapt.evaluation.data import load_evaluation_set
 from exoadapt.evaluation.forecast import NetworkModel
 from exoadapt.evaluation.recordings import RealTrajectories, manifest_settings, real_trajectories
 from exoadapt.evaluation.report import headline, headline_lines, plot_evaluation, summarise
-from exoadapt.evaluation.run import evaluate
+from exoadapt.evaluation.run import PER_TRAJECTORY_COLUMNS, evaluate, sorted_table
 from exoadapt.evaluation.settings import REAL_PROTOCOL, EvaluationSettings
 from exoadapt.io import atomic_path, atomic_write_json, atomic_write_with
 from exoadapt.meta.checkpoint import read_model_file
@@ -47,6 +58,141 @@ class EvaluationFiles:
     # The real recordings and videos (their motion and retargeted files), scored as
     # protocol real_recording when settings.real_recordings.
     recordings: tuple[ClipFiles, ...] = ()
+    # Rule evaluate_baselines' rows (every method but meta); None: scored here. Rows made
+    # from other inputs than this evaluation's (another dataset, pretrained model, window,
+    # settings or seed) are not used: the baselines are then scored here.
+    baselines: Path | None = None
+
+
+BASELINE_PROVENANCE_KEY = b"exoadapt.evaluation.baselines"
+
+
+def recording_files(
+    motions: Sequence[str | Path], tables: Sequence[str | Path]
+) -> tuple[ClipFiles, ...]:
+    """``results/motion/{source}/{clip}.npz`` paired with its retargeted table, in order."""
+    return tuple(
+        ClipFiles(Path(motion).parent.name, Path(motion).stem, Path(motion), Path(table))
+        for motion, table in zip(motions, tables, strict=True)
+    )
+
+
+@dataclass(frozen=True)
+class BaselineFiles:
+    """Rule evaluate_baselines' inputs and its one output."""
+
+    dataset_dir: Path
+    pretrain_model: Path
+    out: Path  # parquet: the per-trajectory rows of every method but meta
+    recordings: tuple[ClipFiles, ...] = ()
+
+
+@dataclass(frozen=True)
+class _Inputs:
+    """What both evaluation rules read: the evaluation set (with the real recordings' rows)
+    and what it was made from."""
+
+    manifest_path: Path
+    data: Any  # EvaluationSet
+    excluded: tuple[tuple[str, str], ...]
+    real_count: int
+    velocity: VelocityRule
+    window: int
+    support_rollout: int
+
+
+def _read_inputs(
+    dataset_dir: Path,
+    recordings: tuple[ClipFiles, ...],
+    settings: EvaluationSettings,
+    models: tuple[Any, ...],
+) -> _Inputs:
+    """The evaluation set at the window of ``models[0]``, with the demonstration futures
+    the longest of their adaptation losses reads."""
+    manifest_path = dataset_dir / MANIFEST_NAME
+    if not manifest_path.is_file():
+        raise InputError(manifest_path, "dataset manifest missing; build the dataset first")
+    manifest = json.loads(manifest_path.read_text())
+    real = RealTrajectories.empty()
+    if settings.real_recordings and recordings:
+        real = real_trajectories(
+            read_recordings(recordings), manifest_settings(manifest, manifest_path)
+        )
+        log.info("%d real-recording trajectories", real.count)
+    window = models[0].network_config.window
+    support_rollout = max(m.maml_config.rollout_steps for m in models)
+    data = load_evaluation_set(
+        dataset_dir,
+        manifest,
+        window=window,
+        max_horizon=max(settings.horizon_samples(float(manifest["rate_hz"]))),
+        support_windows=settings.support_windows,
+        query_starts=settings.query_starts,
+        # Demonstration windows with the future each model's adaptation loss reads.
+        support_rollout=support_rollout,
+        extra={REAL_PROTOCOL: real.rows} if real.count else None,
+    )
+    return _Inputs(
+        manifest_path=manifest_path,
+        data=data,
+        excluded=(*data.excluded, *real.excluded),
+        real_count=real.count,
+        velocity=VelocityRule.of(data.normalisation, data.rate_hz),
+        window=window,
+        support_rollout=support_rollout,
+    )
+
+
+def _baseline_provenance(
+    inputs: _Inputs, pretrain_model: Path, settings: EvaluationSettings, seed: int
+) -> dict[str, Any]:
+    """What the baselines' numbers depend on: equal for two evaluations, equal numbers."""
+    return {
+        "dataset_manifest_sha256": sha256_of(inputs.manifest_path),
+        "pretrain_model_sha256": sha256_of(pretrain_model),
+        "window": inputs.window,
+        "support_rollout": inputs.support_rollout,
+        "trajectories": [t.trajectory for t in inputs.data.trajectories],
+        "settings": asdict(settings),
+        "seed": seed,
+    }
+
+
+def run_baseline_evaluation(
+    files: BaselineFiles, settings: EvaluationSettings, seed: int, threads: int = 1
+) -> pd.DataFrame:
+    """Rule evaluate_baselines: every method but ``meta`` scored, to ``files.out`` (parquet,
+    with its provenance in the file's metadata)."""
+    torch.set_num_threads(threads)
+    pretrain_file = read_model_file(files.pretrain_model)
+    inputs = _read_inputs(files.dataset_dir, files.recordings, settings, (pretrain_file,))
+    log.info("%d evaluation trajectories, %d left out", len(inputs.data), len(inputs.excluded))
+    rows = evaluate(
+        inputs.data, None, NetworkModel.of(pretrain_file, inputs.velocity), settings, seed
+    )
+    provenance = _baseline_provenance(inputs, files.pretrain_model, settings, seed)
+    table = pa.Table.from_pandas(rows, preserve_index=False)
+    metadata = {**(table.schema.metadata or {}), BASELINE_PROVENANCE_KEY: json.dumps(provenance)}
+    with atomic_path(files.out) as temporary:
+        pq.write_table(table.replace_schema_metadata(metadata), temporary)
+    return rows
+
+
+def _precomputed_baselines(path: Path, provenance: dict[str, Any]) -> pd.DataFrame | None:
+    """Rule evaluate_baselines' rows if they were made from these very inputs, else None."""
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as error:
+        raise InputError(path, f"not a readable parquet file: {error}") from None
+    recorded = (table.schema.metadata or {}).get(BASELINE_PROVENANCE_KEY)
+    if recorded is None:
+        raise InputError(path, "no provenance: not written by rule evaluate_baselines")
+    if json.loads(recorded) != json.loads(json.dumps(provenance)):
+        return None
+    rows = table.to_pandas()
+    if list(rows.columns) != list(PER_TRAJECTORY_COLUMNS) or "meta" in set(rows["method"]):
+        raise InputError(path, "not the baselines' per-trajectory rows")
+    return rows
 
 
 def _without_nan(value: Any) -> Any:
@@ -64,49 +210,34 @@ def run_evaluation(
     files: EvaluationFiles, settings: EvaluationSettings, seed: int, dpi: int, threads: int = 1
 ) -> dict[str, Any]:
     torch.set_num_threads(threads)
-    manifest_path = files.dataset_dir / MANIFEST_NAME
-    if not manifest_path.is_file():
-        raise InputError(manifest_path, "dataset manifest missing; build the dataset first")
-    manifest = json.loads(manifest_path.read_text())
     meta_file, pretrain_file = (
         read_model_file(files.meta_model),
         read_model_file(files.pretrain_model),
     )
-    real = RealTrajectories.empty()
-    if settings.real_recordings and files.recordings:
-        real = real_trajectories(
-            read_recordings(files.recordings), manifest_settings(manifest, manifest_path)
-        )
-        log.info("%d real-recording trajectories", real.count)
-    data = load_evaluation_set(
-        files.dataset_dir,
-        manifest,
-        window=meta_file.network_config.window,
-        max_horizon=max(settings.horizon_samples(float(manifest["rate_hz"]))),
-        support_windows=settings.support_windows,
-        query_starts=settings.query_starts,
-        # Demonstration windows with the future each model's adaptation loss reads.
-        support_rollout=max(m.maml_config.rollout_steps for m in (meta_file, pretrain_file)),
-        extra={REAL_PROTOCOL: real.rows} if real.count else None,
-    )
-    excluded = (*data.excluded, *real.excluded)
-    velocity = VelocityRule.of(data.normalisation, data.rate_hz)
+    inputs = _read_inputs(files.dataset_dir, files.recordings, settings, (meta_file, pretrain_file))
+    data, excluded, velocity = inputs.data, inputs.excluded, inputs.velocity
     log.info("%d evaluation trajectories, %d left out", len(data), len(excluded))
     for trajectory, why in excluded:
         log.info("left out %s: %s", trajectory, why)
-    per_trajectory = evaluate(
-        data,
-        NetworkModel.of(meta_file, velocity),
-        NetworkModel.of(pretrain_file, velocity),
-        settings,
-        seed,
-    )
+    meta = NetworkModel.of(meta_file, velocity)
+    pretrain = NetworkModel.of(pretrain_file, velocity)
+    baselines = None
+    if files.baselines is not None:
+        provenance = _baseline_provenance(inputs, files.pretrain_model, settings, seed)
+        baselines = _precomputed_baselines(files.baselines, provenance)
+        if baselines is None:
+            log.info("%s was made from other inputs: scoring the baselines here", files.baselines)
+    if baselines is None:
+        per_trajectory = evaluate(data, meta, pretrain, settings, seed)
+    else:
+        meta_rows = evaluate(data, meta, None, settings, seed)
+        per_trajectory = sorted_table(pd.concat([baselines, meta_rows], ignore_index=True))
     table = summarise(per_trajectory, settings.confidence)
     top = headline(per_trajectory, settings)
     for line in headline_lines(top):
         log.info("%s", line)
     on_real = None
-    if real.count:
+    if inputs.real_count:
         # Zero-shot (no adaptation step) and after the deployment's steps, on real motion.
         on_real = {
             "zero_shot": headline(
@@ -117,7 +248,7 @@ def run_evaluation(
         for line in headline_lines(on_real["adapted"]):
             log.info("%s", line)
     provenance = {
-        "dataset_manifest_sha256": sha256_of(manifest_path),
+        "dataset_manifest_sha256": sha256_of(inputs.manifest_path),
         "meta_model_sha256": sha256_of(files.meta_model),
         "pretrain_model_sha256": sha256_of(files.pretrain_model),
         "meta_model_metadata": dict(meta_file.metadata),

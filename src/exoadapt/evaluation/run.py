@@ -22,7 +22,7 @@ horizon, with ``steps`` the number of optimiser steps they used (0 for none).
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 
 import numpy as np
 import pandas as pd
@@ -40,6 +40,7 @@ from exoadapt.evaluation.forecast import (
 )
 from exoadapt.evaluation.primitives import fit_promp
 from exoadapt.evaluation.settings import EvaluationSettings
+from exoadapt.model.network import TaskNetwork
 
 log = logging.getLogger(__name__)
 
@@ -73,36 +74,44 @@ def chunks(count: int, size: int) -> Iterator[slice]:
 def score_chunk(
     data: EvaluationSet,
     rows: slice,
-    meta: NetworkModel,
-    pretrain: NetworkModel,
+    adapted: Mapping[str, NetworkModel],
+    scratch_network: TaskNetwork | None,
     settings: EvaluationSettings,
     horizons: tuple[int, ...],
     seed: int,
 ) -> dict[tuple[str, int], np.ndarray]:
-    """(method, steps) -> (m, len(horizons)) RMSE for the trajectories in ``rows``."""
+    """(method, steps) -> (m, len(horizons)) RMSE for the trajectories in ``rows``: each
+    network of ``adapted`` (method -> model) after 0 .. max_steps steps and, with
+    ``scratch_network`` (the architecture the scratch baseline trains afresh), the
+    baselines. Every method's numbers depend on its own inputs alone, so scoring them in
+    parts gives the same numbers as all at once."""
     sx, sy, sf = data.support_x[rows], data.support_y[rows], data.support_future[rows]
     qx, truth = data.query_x[rows], data.future_rad[rows]
     norm, rate, longest = data.normalisation, data.rate_hz, max(horizons)
-    scores: dict[tuple[str, int], np.ndarray] = {
-        ("zero_order_hold", 0): horizon_rmse(zero_order_hold(qx, longest, norm), truth, horizons),
-        ("constant_velocity", 0): horizon_rmse(
+    scores: dict[tuple[str, int], np.ndarray] = {}
+    if scratch_network is not None:
+        scores[("zero_order_hold", 0)] = horizon_rmse(
+            zero_order_hold(qx, longest, norm), truth, horizons
+        )
+        scores[("constant_velocity", 0)] = horizon_rmse(
             constant_velocity(qx, longest, norm, rate), truth, horizons
-        ),
-    }
-    for name, model in (("meta", meta), ("pretrain_finetune", pretrain)):
+        )
+    for name, model in adapted.items():
         path = adaptation_path(model, sx, sy, settings.max_steps, sf)
         for steps, params in enumerate(path):
             forecast = network_forecast(model.network, params, sx, sy, qx, longest, norm, rate)
             scores[(name, steps)] = horizon_rmse(forecast, truth, horizons)
+    if scratch_network is None:
+        return scores
     scratch = scratch_parameters(
-        meta.network,
-        initial_parameters(meta.network, seed),
+        scratch_network,
+        initial_parameters(scratch_network, seed),
         sx,
         sy,
         settings.scratch_steps,
         settings.scratch_lr,
     )
-    forecast = network_forecast(meta.network, scratch, sx, sy, qx, longest, norm, rate)
+    forecast = network_forecast(scratch_network, scratch, sx, sy, qx, longest, norm, rate)
     scores[("scratch", settings.scratch_steps)] = horizon_rmse(forecast, truth, horizons)
     promp = []
     observed = norm.angle_rad(qx[..., 0]).double().numpy()
@@ -117,13 +126,21 @@ def score_chunk(
 
 def evaluate(
     data: EvaluationSet,
-    meta: NetworkModel,
-    pretrain: NetworkModel,
+    meta: NetworkModel | None,
+    pretrain: NetworkModel | None,
     settings: EvaluationSettings,
     seed: int,
 ) -> pd.DataFrame:
-    """The per-trajectory table (``PER_TRAJECTORY_COLUMNS``) of every method."""
-    for name, model in (("meta", meta), ("pretrain", pretrain)):
+    """The per-trajectory table (``PER_TRAJECTORY_COLUMNS``) of every method; with ``meta``
+    None, of every method but ``meta`` (rule ``evaluate_baselines``, which needs no
+    meta-learned model), with ``pretrain`` None of ``meta`` alone. The scratch baseline
+    trains the pretrained network's architecture afresh (meta-training's, by default)."""
+    models = {"meta": meta, "pretrain": pretrain}
+    if not any(models.values()):
+        raise ValueError("evaluate needs the meta-learned model, the pretrained one or both")
+    for name, model in models.items():
+        if model is None:
+            continue
         config = model.network.config
         if config.window != data.window or config.horizon != 1:
             raise ValueError(
@@ -131,6 +148,12 @@ def evaluate(
                 f"{config.horizon} step(s) ahead; the evaluation rolls out one-step models "
                 f"of the dataset's window ({data.window})"
             )
+    adapted = {
+        method: model
+        for method, model in (("meta", meta), ("pretrain_finetune", pretrain))
+        if model is not None
+    }
+    scratch_network = pretrain.network if pretrain is not None else None
     horizons = settings.horizon_samples(data.rate_hz)
     if max(horizons) > data.max_horizon:
         raise ValueError(
@@ -140,7 +163,7 @@ def evaluate(
     for rows in chunks(len(data), settings.chunk):
         log.info("scoring trajectories %d-%d of %d", rows.start + 1, rows.stop, len(data))
         for (method, steps), rmse in score_chunk(
-            data, rows, meta, pretrain, settings, horizons, seed
+            data, rows, adapted, scratch_network, settings, horizons, seed
         ).items():
             infos = data.trajectories[rows]
             for column, ms in enumerate(settings.horizons_ms):
@@ -160,10 +183,17 @@ def evaluate(
                         }
                     )
                 )
-    table = pd.concat(frames, ignore_index=True)
-    table = table.sort_values(
-        ["protocol", "method", "steps", "horizon_ms", "trajectory"], ignore_index=True
-    )
+    return sorted_table(pd.concat(frames, ignore_index=True))
+
+
+def sorted_table(table: pd.DataFrame) -> pd.DataFrame:
+    """The per-trajectory rows in their one order (a row per protocol, method, steps,
+    horizon and trajectory, so the order does not depend on how they were scored),
+    checked finite."""
+    keys = ["protocol", "method", "steps", "horizon_ms", "trajectory"]
+    if table.duplicated(keys).any():
+        raise ValueError("per-trajectory rows scored twice")
+    table = table.sort_values(keys, ignore_index=True)
     if not np.all(np.isfinite(table["rmse_rad"])):
         bad = table.loc[~np.isfinite(table["rmse_rad"]), ["method", "steps"]].drop_duplicates()
         raise FloatingPointError(f"non-finite errors from {bad.to_dict('records')}")
