@@ -9,6 +9,12 @@ from snakemake.utils import min_version
 
 min_version("9.0")
 
+# Keep Snakemake's scheduler from multiplying its own wake-ups (it cost a core's fifth to
+# two fifths on this study): see exoadapt.scheduler_wakeups.
+from exoadapt.scheduler_wakeups import bound_scheduler_wakeups
+
+bound_scheduler_wakeups()
+
 
 configfile: Path(workflow.basedir) / "config" / "config.yaml"
 
