@@ -99,6 +99,7 @@ class _Inputs:
     velocity: VelocityRule
     window: int
     support_rollout: int
+    recordings: tuple[ClipFiles, ...]  # those scored (none when real_recordings is off)
 
 
 def _read_inputs(
@@ -140,6 +141,7 @@ def _read_inputs(
         velocity=VelocityRule.of(data.normalisation, data.rate_hz),
         window=window,
         support_rollout=support_rollout,
+        recordings=recordings if real.count else (),
     )
 
 
@@ -153,6 +155,9 @@ def _baseline_provenance(
         "window": inputs.window,
         "support_rollout": inputs.support_rollout,
         "trajectories": [t.trajectory for t in inputs.data.trajectories],
+        "recordings": [
+            [sha256_of(clip.motion), sha256_of(clip.table)] for clip in inputs.recordings
+        ],
         "settings": asdict(settings),
         "seed": seed,
     }
