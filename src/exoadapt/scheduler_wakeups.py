@@ -6,7 +6,7 @@ again after the job rate limit's timespan (``--max-jobs-per-timespan``, default 
 A pass woken by that timer starts the next one, so each pass that a finished job starts
 adds a chain of wake-ups that never ends: after n finished jobs the scheduler re-runs job
 selection about n times per timespan, and each pass stats the inputs of every ready job.
-On this study (600 jobs, 2 cores) the main snakemake process took 20-40 % of a core that
+On this study (about 290 jobs, 2 cores) the main snakemake process took 20-40 % of a core that
 the jobs needed (measured from /proc while it ran), and the timers, not being daemon
 threads, held its exit back by up to a timespan.
 

@@ -31,7 +31,7 @@ import torch
 from exoadapt.dataset.build import ClipFiles, read_recordings
 from exoadapt.dataset.windows import MANIFEST_NAME
 from exoadapt.errors import InputError
-from exoadapt.evaluation.data import load_evaluation_set
+from exoadapt.evaluation.data import EvaluationSet, load_evaluation_set
 from exoadapt.evaluation.forecast import NetworkModel
 from exoadapt.evaluation.recordings import RealTrajectories, manifest_settings, real_trajectories
 from exoadapt.evaluation.report import headline, headline_lines, plot_evaluation, summarise
@@ -93,7 +93,7 @@ class _Inputs:
     and what it was made from."""
 
     manifest_path: Path
-    data: Any  # EvaluationSet
+    data: EvaluationSet
     excluded: tuple[tuple[str, str], ...]
     real_count: int
     velocity: VelocityRule
