@@ -19,7 +19,7 @@ export PYTHONHASHSEED = 0
 MAIN_STAMP := $(VENV)/.exoadapt-setup
 POSE_STAMP := $(POSE_VENV)/.exoadapt-setup
 
-.PHONY: help setup run test test-slurm bench lint report mlflow-ui lock clean
+.PHONY: help setup run test test-slurm bench budget lint report mlflow-ui lock clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -47,6 +47,9 @@ test-slurm: setup  ## install and start a single-node SLURM, run the scale-out t
 
 bench: setup  ## run the benchmarks; each writes results/bench/<name>.json
 	$(BIN)/python benchmarks/run.py
+
+budget: setup  ## the last run's time budget from results/benchmarks/ (tables, Gantt; README's table)
+	$(BIN)/python -m exoadapt.run_budget --cores $(CORES) --readme README.md
 
 lint: setup  ## ruff on the code; Snakemake's lint on the workflow (through its API)
 	$(BIN)/ruff check src tests workflow benchmarks

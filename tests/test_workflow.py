@@ -15,8 +15,16 @@ import yaml
 from conftest import COHORT_FILE
 from exoadapt.motion.clip import read_clip
 from exoadapt.paths import REPO_ROOT
+from exoadapt.run_budget import PlannedJob, critical_path, read_run
 from exoadapt.subjects.conditions import ABLATION_CONDITIONS, CONDITIONS
-from exoadapt.workflow_api import dry_run, lint, report, run, unaccepted_lints
+from exoadapt.workflow_api import (
+    benchmarked_jobs,
+    dry_run,
+    lint,
+    report,
+    run,
+    unaccepted_lints,
+)
 
 pytestmark = pytest.mark.workflow
 
@@ -491,6 +499,15 @@ def test_small_study_runs_and_reruns_identically(tmp_path):
         )
     log = (results / "logs/catalogue/cohort_summary.log").read_text()
     assert "rule cohort_summary: done" in log
+    # Every job that ran wrote Snakemake's benchmark, and the time budget reads them all.
+    planned, without_benchmark = benchmarked_jobs(["all"], config=SMALL_STUDY, workdir=first)
+    assert without_benchmark == [] and len(planned) > 15
+    plan = {job.benchmark: PlannedJob(job.rule, job.threads, job.after) for job in planned}
+    timed, missing = read_run(plan, first)
+    assert missing == [] and len(timed) == len(planned)
+    assert all(job.benchmark.startswith("results/benchmarks/") for job in timed)
+    chain = critical_path(timed, plan)
+    assert chain and chain[0].start_s < chain[-1].start_s
 
 
 def test_a_bad_recording_fails_its_rule_with_a_reason_and_no_output(tmp_path):

@@ -21,7 +21,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy.signal import savgol_coeffs, savgol_filter
 
 MAD_TO_SIGMA = 1.0 / 0.6745  # for Gaussian noise
 THIRD_DIFFERENCE_VARIANCE = 20.0  # var(e[t+3] - 3e[t+2] + 3e[t+1] - e[t]) / sigma^2
@@ -48,6 +47,8 @@ def savgol_trace(length: int, window: int, polyorder: int) -> float:
     """
     if window > length:
         raise ValueError(f"window {window} is longer than the {length} samples")
+    from scipy.signal import savgol_coeffs  # here: scipy.signal takes ~1 s to import
+
     half = window // 2
     centre = float(savgol_coeffs(window, polyorder)[half])
     positions = np.arange(window, dtype=np.float64) - half
@@ -74,6 +75,8 @@ def sure_savgol_many(
     one call per block and window spent most of its time in the filter's set-up; each
     block's output is then its own call with the window picked, the very numbers
     ``sure_savgol`` alone gives (filtering together moves the edge fits' last bits)."""
+    from scipy.signal import savgol_filter  # here: most importers of this module never filter
+
     if not blocks:
         return []
     values = np.stack([np.asarray(block, dtype=np.float64) for block in blocks], axis=-1)

@@ -106,6 +106,62 @@ def dry_run(
         )
 
 
+@dataclass(frozen=True)
+class BenchmarkedJob:
+    """A job of the plan that writes a benchmark file, and the benchmarked jobs it waits
+    for (through target rules, which run nothing and write none)."""
+
+    rule: str
+    benchmark: str
+    threads: int
+    after: tuple[str, ...]  # the benchmark files of the jobs it depends on
+
+
+def benchmarked_jobs(
+    targets: Iterable[str] = ("all",),
+    config: Mapping[str, Any] | None = None,
+    configfiles: Iterable[Path] = (),
+    workdir: Path | None = None,
+) -> tuple[list[BenchmarkedJob], list[str]]:
+    """Every job ``targets`` needs (as if nothing were built), keyed by its benchmark file;
+    and the rules of the jobs that execute something but write no benchmark (none, when
+    every rule has its ``benchmark:``)."""
+    types = _settings()
+    with _api(dryrun=True, quiet=True) as api:
+        workflow_api = _workflow(api, 2, config, configfiles, workdir)
+        dag_api = workflow_api.dag(types.DAGSettings(targets=frozenset(targets), forceall=True))
+        dag_api.execute_workflow(executor="local", pseudo_executor="dryrun")
+        dag = workflow_api._workflow.dag  # the planned DAG: no public accessor exists
+        jobs = list(dag.jobs)
+        ran_without = sorted(
+            {job.rule.name for job in jobs if not job.rule.norun and not job.benchmark}
+        )
+
+        def upstream(job, seen) -> set[str]:
+            found: set[str] = set()
+            for dependency in dag.dependencies[job]:
+                if dependency in seen:
+                    continue
+                seen.add(dependency)
+                if dependency.benchmark:
+                    found.add(str(dependency.benchmark))
+                else:  # a target rule: look through it
+                    found |= upstream(dependency, seen)
+            return found
+
+        planned = [
+            BenchmarkedJob(
+                job.rule.name,
+                str(job.benchmark),
+                int(job.threads),
+                tuple(sorted(upstream(job, set()))),
+            )
+            for job in jobs
+            if job.benchmark
+        ]
+    return sorted(planned, key=lambda job: job.benchmark), ran_without
+
+
 def run(
     targets: Iterable[str] = ("all",),
     cores: int = 2,

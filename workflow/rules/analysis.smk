@@ -70,6 +70,8 @@ rule fig_cross_task:
         labels=SCORED_LABELS,
     log:
         "results/logs/analysis/fig_cross_task.log",
+    benchmark:
+        "results/benchmarks/analysis/fig_cross_task.tsv",
     threads: 1
     script:
         "../scripts/paper_cross_task.py"
@@ -89,6 +91,8 @@ rule fig_cross_user:
         labels=SCORED_LABELS,
     log:
         "results/logs/analysis/fig_cross_user.log",
+    benchmark:
+        "results/benchmarks/analysis/fig_cross_user.tsv",
     threads: 1
     script:
         "../scripts/paper_cross_user.py"
@@ -120,6 +124,8 @@ rule fig_policy_tsne:
         units=[[subject, task] for subject in STUDY.subject_ids for task in STUDY.task_ids],
     log:
         "results/logs/analysis/fig_policy_tsne.log",
+    benchmark:
+        "results/benchmarks/analysis/fig_policy_tsne.tsv",
     threads: 1
     script:
         "../scripts/paper_tsne.py"
@@ -136,6 +142,8 @@ rule fig_metabolic:
         **FIGURE_PARAMS,
     log:
         "results/logs/analysis/fig_metabolic.log",
+    benchmark:
+        "results/benchmarks/analysis/fig_metabolic.tsv",
     threads: 1
     script:
         "../scripts/paper_metabolic.py"
@@ -151,6 +159,8 @@ rule fig_adaptation_curves:
         horizon_ms=100,
     log:
         "results/logs/analysis/fig_adaptation_curves.log",
+    benchmark:
+        "results/benchmarks/analysis/fig_adaptation_curves.tsv",
     threads: 1
     script:
         "../scripts/paper_adaptation_curves.py"
@@ -175,6 +185,8 @@ rule paper_tables:
         ),
     log:
         "results/logs/analysis/paper_tables.log",
+    benchmark:
+        "results/benchmarks/analysis/paper_tables.tsv",
     threads: 1
     script:
         "../scripts/paper_tables.py"

@@ -15,6 +15,8 @@ rule task_table:
         tex="results/tables/task_catalogue.tex",
     log:
         "results/logs/catalogue/task_table.log",
+    benchmark:
+        "results/benchmarks/catalogue/task_table.tsv",
     threads: 1
     script:
         "../scripts/task_table.py"
@@ -37,6 +39,8 @@ rule cohort_summary:
         dpi=config["figures"]["dpi"],
     log:
         "results/logs/catalogue/cohort_summary.log",
+    benchmark:
+        "results/benchmarks/catalogue/cohort_summary.tsv",
     threads: 1
     script:
         "../scripts/cohort_summary.py"
@@ -54,6 +58,8 @@ rule subject_profile:
         tasks=list(STUDY.task_ids),
     log:
         "results/logs/subjects/{subject}/profile.log",
+    benchmark:
+        "results/benchmarks/subjects/{subject}/profile.tsv",
     threads: 1
     script:
         "../scripts/subject_profile.py"

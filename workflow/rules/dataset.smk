@@ -84,6 +84,8 @@ rule dataset:
         dpi=config["figures"]["dpi"],
     log:
         "results/logs/dataset/dataset.log",
+    benchmark:
+        "results/benchmarks/dataset/dataset.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:

@@ -18,6 +18,8 @@ rule synthetic_performer:
         seed=config["seed"],
     log:
         "results/logs/motion/synthetic/{performer}.log",
+    benchmark:
+        "results/benchmarks/motion/synthetic/{performer}.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
@@ -36,6 +38,8 @@ rule import_motion:
         entry=lambda wildcards: real_entry(wildcards).to_params(),
     log:
         "results/logs/motion/{source}/{clip}.log",
+    benchmark:
+        "results/benchmarks/motion/{source}/{clip}.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
@@ -53,6 +57,8 @@ rule motion_index:
         ),
     log:
         "results/logs/motion/index.log",
+    benchmark:
+        "results/benchmarks/motion/index.tsv",
     threads: 1
     script:
         "../scripts/motion_index.py"
@@ -75,6 +81,8 @@ rule motion_quicklook_synthetic:
         title="Synthetic motion library (simulated): stick figures (later frames darker)",
     log:
         "results/logs/motion/quicklook_synthetic.log",
+    benchmark:
+        "results/benchmarks/motion/quicklook_synthetic.tsv",
     threads: 1
     script:
         "../scripts/motion_quicklook.py"
@@ -94,6 +102,8 @@ rule motion_quicklook_real:
         title="Real recordings imported to SMPL-24: stick figures (later frames darker)",
     log:
         "results/logs/motion/quicklook_real.log",
+    benchmark:
+        "results/benchmarks/motion/quicklook_real.tsv",
     threads: 1
     script:
         "../scripts/motion_quicklook.py"

@@ -13,6 +13,8 @@ rule human_model:
         performer="|".join(CATALOGUE.cohort.ids),
     log:
         "results/logs/models/{performer}.log",
+    benchmark:
+        "results/benchmarks/models/{performer}.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
@@ -38,6 +40,8 @@ rule retarget_clip:
         keypoint_window_s=keypoint_window,
     log:
         "results/logs/retarget/{source}/{clip}.log",
+    benchmark:
+        "results/benchmarks/retarget/{source}/{clip}.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
@@ -62,6 +66,8 @@ rule retarget_performer:
         keypoint_window_s=source_keypoint_window(SYNTHETIC_SOURCE),
     log:
         f"results/logs/retarget/{SYNTHETIC_SOURCE}/{{performer}}.log",
+    benchmark:
+        f"results/benchmarks/retarget/{SYNTHETIC_SOURCE}/{{performer}}.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
@@ -99,6 +105,8 @@ rule retarget_accuracy:
         dpi=config["figures"]["dpi"],
     log:
         "results/logs/retarget/accuracy.log",
+    benchmark:
+        "results/benchmarks/retarget/accuracy.tsv",
     threads: 1
     script:
         "../scripts/retarget_accuracy.py"

@@ -44,6 +44,8 @@ rule retarget_quicklook:
         dpi=config["figures"]["dpi"],
     log:
         "results/logs/retarget/quicklook/{source}/{clip}.log",
+    benchmark:
+        "results/benchmarks/retarget/quicklook/{source}/{clip}.tsv",
     threads: 1
     script:
         "../scripts/retarget_quicklook.py"

@@ -115,6 +115,8 @@ rule subject_demo:
         can_bus=CAN_BUS,
     log:
         "results/logs/subjects/{subject}/{task}/demo.log",
+    benchmark:
+        "results/benchmarks/subjects/{subject}/{task}/demo.tsv",
     threads: 1
     script:
         "../scripts/subject_demo.py"
@@ -136,6 +138,8 @@ rule subject_adapt:
         **SESSION_PARAMS,
     log:
         "results/logs/subjects/{subject}/{task}/adapt.log",
+    benchmark:
+        "results/benchmarks/subjects/{subject}/{task}/adapt.tsv",
     threads: 1
     script:
         "../scripts/subject_adapt.py"
@@ -163,6 +167,8 @@ rule subject_trials:
         can_bus=CAN_BUS,
     log:
         "results/logs/subjects/{subject}/{task}/trials.log",
+    benchmark:
+        "results/benchmarks/subjects/{subject}/{task}/trials.tsv",
     threads: 1
     script:
         "../scripts/subject_trials.py"
@@ -183,6 +189,8 @@ rule subject_unassisted:
         **SESSION_PARAMS,
     log:
         "results/logs/subjects/{subject}/{task}/unassisted.log",
+    benchmark:
+        "results/benchmarks/subjects/{subject}/{task}/unassisted.tsv",
     threads: 1
     script:
         "../scripts/subject_unassisted.py"
@@ -208,6 +216,8 @@ rule subject_summary:
         recorded=lambda w: str(RECORDED_UNIT(w) or ""),
     log:
         "results/logs/subjects/{subject}/{task}/summary.log",
+    benchmark:
+        "results/benchmarks/subjects/{subject}/{task}/summary.tsv",
     threads: 1
     script:
         "../scripts/subject_summary.py"
@@ -231,6 +241,8 @@ rule subject_policies:
         **SESSION_PARAMS,
     log:
         "results/logs/subjects/{subject}/{task}/policies.log",
+    benchmark:
+        "results/benchmarks/subjects/{subject}/{task}/policies.tsv",
     threads: 1
     script:
         "../scripts/subject_policies.py"
@@ -264,6 +276,8 @@ rule subject_physiology:
         emg_channel=config["hardware"]["emg_channel"],
     log:
         "results/logs/subjects/{subject}/{task}/physiology.log",
+    benchmark:
+        "results/benchmarks/subjects/{subject}/{task}/physiology.tsv",
     threads: 1
     script:
         "../scripts/subject_physiology.py"
@@ -276,6 +290,8 @@ rule study_physiology:
         PHYSIOLOGY_TABLE,
     log:
         "results/logs/subjects/study_physiology.log",
+    benchmark:
+        "results/benchmarks/subjects/study_physiology.tsv",
     threads: 1
     script:
         "../scripts/study_physiology.py"
@@ -292,6 +308,8 @@ rule study_sessions:
         **STUDY_SESSION_OUTPUTS,
     log:
         "results/logs/subjects/study_sessions.log",
+    benchmark:
+        "results/benchmarks/subjects/study_sessions.tsv",
     threads: 1
     script:
         "../scripts/study_sessions.py"
@@ -333,6 +351,8 @@ rule twin_effect:
         effects=EFFECTS,
     log:
         "results/logs/effects/{subject}/{task}/{condition}.log",
+    benchmark:
+        "results/benchmarks/effects/{subject}/{task}/{condition}.tsv",
     threads: 1
     script:
         "../scripts/twin_effect.py"
@@ -349,6 +369,8 @@ rule twin_effects:
         TWIN_EFFECTS_TABLE,
     log:
         "results/logs/effects/twin_effects.log",
+    benchmark:
+        "results/benchmarks/effects/twin_effects.tsv",
     threads: 1
     script:
         "../scripts/twin_effects.py"
@@ -389,6 +411,8 @@ rule subject_ablation:
         **SESSION_PARAMS,
     log:
         "results/logs/subjects/{subject}/{task}/ablation_{condition}.log",
+    benchmark:
+        "results/benchmarks/subjects/{subject}/{task}/ablation_{condition}.tsv",
     threads: 1
     script:
         "../scripts/subject_ablation.py"
@@ -410,6 +434,8 @@ rule ablation:
         dpi=config["figures"]["dpi"],
     log:
         "results/logs/subjects/ablation.log",
+    benchmark:
+        "results/benchmarks/subjects/ablation.tsv",
     threads: 1
     script:
         "../scripts/ablation.py"

@@ -13,6 +13,8 @@ rule mlflow_init:
         experiments=config["mlflow"]["experiments"],
     log:
         "results/logs/train/mlflow_init.log",
+    benchmark:
+        "results/benchmarks/train/mlflow_init.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
@@ -93,6 +95,8 @@ rule meta_train:
         checkpoints=f"{TRAIN_ROOT}/checkpoints",
     log:
         "results/logs/train/meta_train.log",
+    benchmark:
+        "results/benchmarks/train/meta_train.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     shell:
@@ -120,6 +124,8 @@ rule pretrain:
         checkpoints=f"{TRAIN_ROOT}/checkpoints",
     log:
         "results/logs/train/pretrain.log",
+    benchmark:
+        "results/benchmarks/train/pretrain.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     shell:
@@ -156,6 +162,8 @@ rule sweep:
         launcher="hydra/launcher=slurm" if config["train"]["sweep_launcher"] == "slurm" else "",
     log:
         "results/logs/train/sweep.log",
+    benchmark:
+        "results/benchmarks/train/sweep.tsv",
     threads: 1
     shell:
         "{params.app} --multirun experiment={params.experiment} sweep=grid {params.launcher} "
@@ -214,6 +222,8 @@ rule evaluate_baselines:
         seed=config["seed"],
     log:
         "results/logs/train/evaluate_baselines.log",
+    benchmark:
+        "results/benchmarks/train/evaluate_baselines.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
@@ -235,6 +245,8 @@ rule evaluate:
         dpi=config["figures"]["dpi"],
     log:
         "results/logs/train/evaluate.log",
+    benchmark:
+        "results/benchmarks/train/evaluate.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:

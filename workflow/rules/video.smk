@@ -18,6 +18,8 @@ rule video_landmarks:
         estimator_code=ESTIMATOR_CODE_DIGEST,
     log:
         "results/logs/video/{clip}/landmarks.log",
+    benchmark:
+        "results/benchmarks/video/{clip}/landmarks.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     shell:
@@ -38,6 +40,8 @@ rule video_to_smpl:
         settings=VIDEO_SETTINGS.to_params(),
     log:
         "results/logs/video/{clip}/to_smpl.log",
+    benchmark:
+        "results/benchmarks/video/{clip}/to_smpl.tsv",
     priority: CRITICAL_PATH_PRIORITY
     threads: 1
     script:
@@ -61,6 +65,8 @@ rule video_contact_sheet:
         src=str(REPO / "src"),
     log:
         "results/logs/video/{clip}/contact_sheet.log",
+    benchmark:
+        "results/benchmarks/video/{clip}/contact_sheet.tsv",
     threads: 1
     shell:
         "PYTHONPATH={params.src:q} {params.python:q} -m exoadapt.video.contact_sheet "

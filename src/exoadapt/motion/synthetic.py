@@ -27,7 +27,6 @@ import hashlib
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from exoadapt.anthropometry import arm_segments
 from exoadapt.catalogue.cohort import Person
@@ -120,6 +119,8 @@ def _interpolate(
         if boundary == "periodic":
             knots_v = knots_v.copy()
             knots_v[-1] = knots_v[0]
+        from scipy.interpolate import CubicSpline  # here: the sessions import this module too
+
         return CubicSpline(knots_t, knots_v, bc_type=boundary)(phase)
     # Minimum jerk from knot to knot: zero velocity and acceleration at every keyframe.
     segment = np.clip(np.searchsorted(knots_t, phase, side="right") - 1, 0, len(knots_t) - 2)

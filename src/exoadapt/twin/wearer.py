@@ -45,12 +45,11 @@ from bisect import bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
-from scipy.signal import lfilter
 
 from exoadapt.anthropometry import SegmentParameters
 from exoadapt.catalogue.cohort import Person
@@ -61,6 +60,9 @@ from exoadapt.motion.synthetic import clip_seed, performed_angles
 from exoadapt.retarget.contract import elbow_table_of
 from exoadapt.twin.parameters import TwinParameters
 from exoadapt.twin.recorded_motion import RecordedMotion
+
+if TYPE_CHECKING:
+    from scipy.interpolate import CubicSpline
 
 INTENT_RATE_HZ = 100.0  # the generator's sampling of the intended motion (splined after)
 LIMIT_MARGIN_RAD = 0.08  # the intended motion stays this far inside the soft limits
@@ -105,6 +107,10 @@ class IntendedMotion:
         finite = np.all(np.isfinite(q)) and np.all(np.isfinite(shoulder))
         if not (finite and np.all(np.diff(times) > 0)):
             raise ValueError("an intended motion needs finite angles at increasing times")
+        # scipy here, not at the top: the session jobs that build no wearer import this
+        # module too, and scipy.interpolate and .signal take a second or two to import.
+        from scipy.interpolate import CubicSpline
+
         return cls(times, q, shoulder, CubicSpline(times, q, bc_type="clamped"))
 
     def shoulder_at(self, t: float) -> float:
@@ -349,6 +355,8 @@ def motor_noise(steps: int, dt_s: float, time_constant_s: float, seed: int) -> N
     unit standard deviation over the sequence; seeded, so a session reruns identically."""
     if steps < 1:
         return np.zeros(0)
+    from scipy.signal import lfilter  # here: see IntendedMotion.from_samples
+
     white = np.random.default_rng(seed).standard_normal(steps + 1000)  # 1 s to settle
     alpha = dt_s / (time_constant_s + dt_s)
     once = lfilter([alpha], [1.0, alpha - 1.0], white)
