@@ -373,6 +373,32 @@ def test_real_recordings_are_decoded_instead_of_running_the_twin(tmp_path):
         )
 
 
+def test_the_plan_names_a_rule_that_runs_without_a_benchmark(tmp_path):
+    snakefile = tmp_path / "Snakefile"
+    snakefile.write_text(
+        "rule all:\n    input: 'b.txt'\n"
+        "rule first:\n    output: 'a.txt'\n    benchmark: 'results/benchmarks/first.tsv'\n"
+        "    shell: 'touch {output}'\n"
+        "rule second:\n    input: 'a.txt'\n    output: 'b.txt'\n    shell: 'touch {output}'\n"
+    )
+    planned, without = benchmarked_jobs(["all"], workdir=tmp_path, snakefile=snakefile)
+    assert without == ["second"]
+    assert [(job.rule, job.benchmark, job.after) for job in planned] == [
+        ("first", "results/benchmarks/first.tsv", ())
+    ]
+
+
+def test_every_rule_of_the_study_that_runs_something_writes_a_benchmark(tmp_path):
+    targets = ["all", "paper_figures", "twin_effects", "sweep"]
+    planned, without = benchmarked_jobs(targets, workdir=tmp_path)
+    assert without == []
+    assert len({job.benchmark for job in planned}) == len(planned)  # one file per job
+    assert all(job.benchmark.startswith("results/benchmarks/") for job in planned)
+    assert {"meta_train", "subject_trials", "subject_ablation", "sweep"} <= {
+        job.rule for job in planned
+    }
+
+
 def test_lint_has_nothing_but_the_accepted_advice():
     lints = lint()
     assert lints["rules"], "expected at least the accepted deployment advice"

@@ -122,13 +122,14 @@ def benchmarked_jobs(
     config: Mapping[str, Any] | None = None,
     configfiles: Iterable[Path] = (),
     workdir: Path | None = None,
+    snakefile: Path = SNAKEFILE,
 ) -> tuple[list[BenchmarkedJob], list[str]]:
     """Every job ``targets`` needs (as if nothing were built), keyed by its benchmark file;
     and the rules of the jobs that execute something but write no benchmark (none, when
     every rule has its ``benchmark:``)."""
     types = _settings()
     with _api(dryrun=True, quiet=True) as api:
-        workflow_api = _workflow(api, 2, config, configfiles, workdir)
+        workflow_api = _workflow(api, 2, config, configfiles, workdir, snakefile)
         dag_api = workflow_api.dag(types.DAGSettings(targets=frozenset(targets), forceall=True))
         dag_api.execute_workflow(executor="local", pseudo_executor="dryrun")
         dag = workflow_api._workflow.dag  # the planned DAG: no public accessor exists
