@@ -14,6 +14,11 @@ min_version("9.0")
 from exoadapt.scheduler_wakeups import bound_scheduler_wakeups
 
 bound_scheduler_wakeups()
+# And from hashing a job's inputs once per output when it records the job (the dataset's
+# 1800 inputs x 80 outputs took 34 s with both cores idle): see exoadapt.snakemake_checksums.
+from exoadapt.snakemake_checksums import checksum_inputs_once
+
+checksum_inputs_once()
 
 
 configfile: Path(workflow.basedir) / "config" / "config.yaml"
