@@ -14,8 +14,9 @@ min_version("9.0")
 from exoadapt.scheduler_wakeups import bound_scheduler_wakeups
 
 bound_scheduler_wakeups()
-# And from hashing a job's inputs once per output when it records the job (the dataset's
-# 1800 inputs x 80 outputs took 34 s with both cores idle): see exoadapt.snakemake_checksums.
+# And from hashing a job's inputs once per output when it records the job (for the
+# dataset's 1784 inputs and 83 outputs, about 30 s with both cores idle): see
+# exoadapt.snakemake_checksums.
 from exoadapt.snakemake_checksums import checksum_inputs_once
 
 checksum_inputs_once()

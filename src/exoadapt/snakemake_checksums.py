@@ -5,7 +5,7 @@ When a job ends, Snakemake 9 writes a metadata record for each of its outputs ho
 sha256 of each of its inputs (``PersistenceBase.finished``; the checksums let a later run
 see that an input with a newer time is the same file). It computes them inside the loop
 over outputs, so a job with N outputs and M inputs hashes M files N times. The dataset job
-(about 1800 input files, 80 outputs) spent 34 s doing that in the main process, with
+(1784 input files, 83 outputs) spent about 30 s doing that in the main process, with
 neither core running a job; each synthetic retargeting job (45 inputs, 84 outputs) about a
 second.
 
