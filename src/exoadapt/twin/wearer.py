@@ -355,7 +355,7 @@ def motor_noise(steps: int, dt_s: float, time_constant_s: float, seed: int) -> N
     unit standard deviation over the sequence; seeded, so a session reruns identically."""
     if steps < 1:
         return np.zeros(0)
-    from scipy.signal import lfilter  # here: see IntendedMotion.from_samples
+    from scipy.signal import lfilter  # here: see IntendedMotion.of
 
     white = np.random.default_rng(seed).standard_normal(steps + 1000)  # 1 s to settle
     alpha = dt_s / (time_constant_s + dt_s)
