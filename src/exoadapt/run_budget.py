@@ -191,13 +191,9 @@ def core_use(jobs: Sequence[JobTiming], cores: int) -> tuple[float, float]:
     wall = run_wall_s(jobs)
     if wall <= 0:
         return 0.0, 0.0
-    events = sorted(
-        [(job.start_s, job.threads) for job in jobs] + [(job.end_s, -job.threads) for job in jobs]
-    )
+    times, levels = _in_use(jobs)
     full = used = 0.0
-    running = 0
-    for (time, change), (next_time, _) in pairwise(events):
-        running += change
+    for (time, running), (next_time, _) in pairwise(zip(times, levels, strict=True)):
         span = next_time - time
         in_use = min(running, cores)
         used += in_use * span
@@ -431,6 +427,7 @@ def plot_gantt(
 
 
 def _in_use(jobs: Sequence[JobTiming]) -> tuple[list[float], list[int]]:
+    """The times a job starts or ends, and the threads running from each until the next."""
     events = sorted(
         [(job.start_s, job.threads) for job in jobs] + [(job.end_s, -job.threads) for job in jobs]
     )
