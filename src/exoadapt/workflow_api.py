@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -68,6 +69,23 @@ def _workflow(
     )
 
 
+@contextmanager
+def _planned(
+    dag_settings: Any,
+    config: Mapping[str, Any] | None,
+    configfiles: Iterable[Path],
+    workdir: Path | None,
+    quiet: bool = True,
+    snakefile: Path = SNAKEFILE,
+) -> Iterator[Any]:
+    """A dry run of ``dag_settings``' targets; yields Snakemake's workflow with its planned
+    DAG (``workflow.dag``), valid inside the block."""
+    with _api(dryrun=True, quiet=quiet) as api:
+        workflow_api = _workflow(api, 2, config, configfiles, workdir, snakefile)
+        workflow_api.dag(dag_settings).execute_workflow(executor="local", pseudo_executor="dryrun")
+        yield workflow_api._workflow  # the planned DAG: no public accessor exists
+
+
 def dry_run(
     targets: Iterable[str] = ("all",),
     config: Mapping[str, Any] | None = None,
@@ -79,13 +97,10 @@ def dry_run(
     """Plan ``targets`` without running anything; return the jobs that would run.
     ``allowed_rules``: only these may run (``--allowed-rules``; empty: any)."""
     types = _settings()
-    with _api(dryrun=True, quiet=quiet) as api:
-        workflow_api = _workflow(api, 2, config, configfiles, workdir)
-        dag_api = workflow_api.dag(
-            types.DAGSettings(targets=frozenset(targets), allowed_rules=frozenset(allowed_rules))
-        )
-        dag_api.execute_workflow(executor="local", pseudo_executor="dryrun")
-        workflow = workflow_api._workflow  # the planned DAG: no public accessor exists
+    dag_settings = types.DAGSettings(
+        targets=frozenset(targets), allowed_rules=frozenset(allowed_rules)
+    )
+    with _planned(dag_settings, config, configfiles, workdir, quiet=quiet) as workflow:
         return sorted(
             (
                 PlannedJob(
@@ -127,12 +142,9 @@ def benchmarked_jobs(
     """Every job ``targets`` needs (as if nothing were built), keyed by its benchmark file;
     and the rules of the jobs that execute something but write no benchmark (none, when
     every rule has its ``benchmark:``)."""
-    types = _settings()
-    with _api(dryrun=True, quiet=True) as api:
-        workflow_api = _workflow(api, 2, config, configfiles, workdir, snakefile)
-        dag_api = workflow_api.dag(types.DAGSettings(targets=frozenset(targets), forceall=True))
-        dag_api.execute_workflow(executor="local", pseudo_executor="dryrun")
-        dag = workflow_api._workflow.dag  # the planned DAG: no public accessor exists
+    dag_settings = _settings().DAGSettings(targets=frozenset(targets), forceall=True)
+    with _planned(dag_settings, config, configfiles, workdir, snakefile=snakefile) as workflow:
+        dag = workflow.dag
         jobs = list(dag.jobs)
         ran_without = sorted(
             {job.rule.name for job in jobs if not job.rule.norun and not job.benchmark}
