@@ -177,6 +177,30 @@ class TaskEncoder(nn.Module):
         return mean, logvar
 
 
+def causal_convolution(conv: nn.Conv1d, h: torch.Tensor, pad: int) -> torch.Tensor:
+    """``conv`` over ``h`` (N, time, channels in), padded by ``pad`` on the past side:
+    (N, time, channels out). Computed channels last as one matrix product of the K
+    dilated shifts of ``h`` side by side with the kernel: the same function as
+    ``conv(F.pad(h.transpose(1, 2), (pad, 0)))`` transposed, in another order of
+    floating-point sums. It is the whole reason for the form: these convolutions are tiny
+    (2 and 8 channels), and as library convolutions, grouped per task under vmap and
+    differentiated twice by MAML, they took about a third more of a meta-step's time."""
+    weight = conv.weight  # (out, in, K)
+    out_channels, in_channels, kernel = weight.shape
+    dilation, length = conv.dilation[0], h.shape[1]
+    padded = F.pad(h, (0, 0, pad, 0))
+    shifts = torch.cat(
+        [padded[:, k * dilation : k * dilation + length] for k in range(kernel)], dim=-1
+    )  # (N, time, K * in): tap k's inputs in columns k * in .. (k + 1) * in
+    taps = weight.permute(2, 1, 0).reshape(kernel * in_channels, out_channels)
+    return torch.matmul(shifts, taps) + conv.bias
+
+
+def pointwise(conv: nn.Conv1d, h: torch.Tensor) -> torch.Tensor:
+    """A 1x1 ``conv`` over ``h`` (N, time, channels in), channels last."""
+    return torch.matmul(h, conv.weight[:, :, 0].t()) + conv.bias
+
+
 class Predictor(nn.Module):
     """Window (N, window, 2) and z (latent_dim,) or (N, latent_dim) -> angle (N,)."""
 
@@ -198,14 +222,11 @@ class Predictor(nn.Module):
         self.residual = config.output == "residual"
         self.residual_scale = config.residual_scale
 
-    def _causal(self, conv: nn.Conv1d, h: torch.Tensor, pad: int) -> torch.Tensor:
-        return conv(F.pad(h, (pad, 0)))
-
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """h2, (N, channels, window): the residual dilated convolutions of the window."""
-        h0 = x.transpose(1, 2)  # (N, 2, window): channels first for Conv1d
-        h1 = F.relu(self._causal(self.conv_1, h0, self.pads[0])) + self.skip(h0)
-        return F.relu(self._causal(self.conv_2, h1, self.pads[1])) + h1
+        h1 = F.relu(causal_convolution(self.conv_1, x, self.pads[0])) + pointwise(self.skip, x)
+        h2 = F.relu(causal_convolution(self.conv_2, h1, self.pads[1])) + h1
+        return h2.transpose(1, 2)
 
     def forward(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         joined = self.join_h(self.features(x).flatten(1)) + self.join_z(z)
