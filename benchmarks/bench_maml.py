@@ -16,6 +16,14 @@ Reported:
 - ``meta_steps_per_s``, ``higher_meta_steps_per_s``: meta-steps / wall time, the median of
   REPEATS runs of STEPS_PER_REPEAT meta-steps each, ours and higher's interleaved;
   ``ratio_vs_higher`` = ours / higher's.
+- ``study_meta_steps_per_s``, ``library_conv_meta_steps_per_s``: meta-steps at the study's
+  meta-training settings (``config/train/experiment/meta_training.yaml``'s ``maml``: losses
+  over 10-step rollouts, which call the convolutions ten times as often), ours and the
+  same with the network's convolutions as ``nn.Conv1d`` on the padded window, channels
+  first (the form before ``exoadapt.model.network.causal_convolution``), interleaved;
+  ``ratio_vs_library_conv`` = ours / theirs. By CPU time (this process, every thread), not
+  wall: a library convolution may start threads of its own that wall time would not charge
+  it for. ``details`` has both CPU times per meta-step.
 - ``max_abs_grad_diff``: the largest difference between the two meta gradients, over
   every parameter, on identical inputs (weights, batch and noise), before any step.
 - ``adapt_5_steps_ms``: deployment, ``MAML.adapt`` (five steps, z at the posterior mean)
@@ -33,6 +41,7 @@ says which. Everything runs in this process on one thread: ``torch.set_num_threa
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import statistics
@@ -42,6 +51,8 @@ from importlib.metadata import version
 from pathlib import Path
 
 import torch
+import yaml
+from torch.nn import functional as F
 
 REPO = Path(__file__).resolve().parents[1]
 DATASET = REPO / "results/dataset"
@@ -57,46 +68,54 @@ SYNTHETIC_DEMO_WINDOWS = 900  # about the support part of a dataset trajectory
 
 TARGETS = {
     "ratio_vs_higher": (">=", 3.0),
+    "ratio_vs_library_conv": (">=", 1.1),
     "max_abs_grad_diff": ("<", 1e-5),
     "adapt_5_steps_ms": ("<=", 200.0),
     "predict_p99_ms": ("<=", 1.0),
 }
 
 
-def _real_inputs(maml_config, network_config):
+def _real_inputs(maml_config, network_config, rollout_steps: int):
     from exoadapt.dataset.contract import SHARD_COLUMNS, read_table
-    from exoadapt.dataset.sampler import load_meta_batch_sampler
+    from exoadapt.dataset.sampler import MetaBatchSampler, read_shards
     from exoadapt.dataset.windows import Normalisation, WindowSpec, trajectory_windows
+    from exoadapt.model.rollout import VelocityRule
 
     manifest = json.loads((DATASET / "manifest.json").read_text())
     spec = WindowSpec.from_manifest(manifest)
     if spec != network_config.window_spec:
         raise RuntimeError(f"the dataset's windows {spec} differ from the network's")
-    sampler = load_meta_batch_sampler(
-        DATASET, manifest, partition="meta_train", seed=SEED,
-        tasks_per_batch=maml_config.tasks_per_batch,
-        support_windows=maml_config.support_windows,
-        query_windows=maml_config.query_windows,
-    )  # fmt: skip
-    batches = [sampler.batch(i) for i in range(BATCHES)]
+    shards = read_shards(DATASET, manifest, "meta_train")
+
+    def sampled(rollout: int):
+        sampler = MetaBatchSampler.from_manifest(
+            shards, manifest, seed=SEED, rollout_steps=rollout,
+            tasks_per_batch=maml_config.tasks_per_batch,
+            support_windows=maml_config.support_windows,
+            query_windows=maml_config.query_windows,
+        )  # fmt: skip
+        return [sampler.batch(i) for i in range(BATCHES)]
+
+    batches, rolled = sampled(1), sampled(rollout_steps)
     entries = [s for s in manifest["shards"] if s["partition"] == "evaluation"]
     entry = next((s for s in entries if s["task"] == DEMO_TASK), entries[0])
     frame = read_table(DATASET / entry["path"], SHARD_COLUMNS)
     first = sorted(frame["trajectory"].unique())[0]
-    demo = trajectory_windows(
-        frame[frame["trajectory"] == first], spec, Normalisation.from_manifest(manifest)
-    )
+    normalisation = Normalisation.from_manifest(manifest)
+    demo = trajectory_windows(frame[frame["trajectory"] == first], spec, normalisation)
+    velocity = VelocityRule.of(normalisation, float(manifest["rate_hz"]))
     source = {
         "kind": "real",
         "dataset": str(DATASET.relative_to(REPO)),
         "meta_batches": f"meta_train, seed {SEED}, batches 0..{BATCHES - 1}",
         "demo": f"evaluation/{entry['task']}: support part of {first}",
     }
-    return batches, (demo.support.x, demo.support.y), source
+    return batches, (demo.support.x, demo.support.y), (rolled, velocity), source
 
 
-def _synthetic_inputs(maml_config, network_config):
+def _synthetic_inputs(maml_config, network_config, rollout_steps: int):
     from exoadapt.dataset.sampler import MetaBatch
+    from exoadapt.model.rollout import VelocityRule
 
     generator = torch.Generator().manual_seed(SEED)
     window, tasks = network_config.window, maml_config.tasks_per_batch
@@ -106,24 +125,27 @@ def _synthetic_inputs(maml_config, network_config):
         frequency = 0.3 + 1.5 * torch.rand(*batch_shape[:1], *[1] * len(batch_shape),
                                            generator=generator)  # fmt: skip
         phase = 2 * math.pi * torch.rand(*batch_shape, 1, generator=generator)
-        t = phase + 2 * math.pi * frequency * 0.01 * torch.arange(window + 1)
+        t = phase + 2 * math.pi * frequency * 0.01 * torch.arange(window + rollout_steps)
         x = torch.stack([torch.sin(t[..., :window]), torch.cos(t[..., :window])], dim=-1)
-        return x, torch.sin(t[..., window])
+        return x, torch.sin(t[..., window]), torch.sin(t[..., window:])
 
-    batches = []
+    batches, rolled = [], []
     for _ in range(BATCHES):
-        sx, sy = sines((tasks, maml_config.support_windows))
-        qx, qy = sines((tasks, maml_config.query_windows))
+        sx, sy, sf = sines((tasks, maml_config.support_windows))
+        qx, qy, qf = sines((tasks, maml_config.query_windows))
         ids = tuple(f"synthetic{i}" for i in range(tasks))
         batches.append(MetaBatch(ids, sx, sy, qx, qy, sy, qy))
-    demo_x, demo_y = sines((1, SYNTHETIC_DEMO_WINDOWS))
+        rolled.append(MetaBatch(ids, sx, sy, qx, qy, sy, qy, sf, qf))
+    demo_x, demo_y, _ = sines((1, SYNTHETIC_DEMO_WINDOWS))
+    # cos is sin's derivative over 2 pi f per 0.01 s sample: the middle tempo's rule.
+    velocity = VelocityRule(gain=1.0 / (2 * math.pi * 1.05 * 0.01), offset=0.0)
     source = {
         "kind": "synthetic",
         "why": f"{DATASET.relative_to(REPO)} does not exist (run the dataset stage first)",
         "meta_batches": "sines of one random tempo per task, the sampler's shapes",
         "demo": f"{SYNTHETIC_DEMO_WINDOWS} windows of one sine",
     }
-    return batches, (demo_x[0], demo_y[0]), source
+    return batches, (demo_x[0], demo_y[0]), (rolled, velocity), source
 
 
 def _meta_steps(step, batches, count: int, offset: int) -> float:
@@ -132,6 +154,41 @@ def _meta_steps(step, batches, count: int, offset: int) -> float:
     for i in range(count):
         step(batches[(offset + i) % len(batches)])
     return (time.perf_counter() - started) / count
+
+
+def _cpu_per_meta_step(step, batches, count: int, offset: int) -> float:
+    """CPU seconds (this process, every thread) per meta-step over ``count`` steps."""
+    started = time.process_time()
+    for i in range(count):
+        step(batches[(offset + i) % len(batches)])
+    return (time.process_time() - started) / count
+
+
+@contextlib.contextmanager
+def _library_convolutions():
+    """The predictor's features through ``nn.Conv1d`` on the padded window, channels first:
+    the peer of ``exoadapt.model.network.causal_convolution``."""
+    from exoadapt.model.network import Predictor
+
+    def library(self, x):
+        h0 = x.transpose(1, 2)
+        h1 = F.relu(self.conv_1(F.pad(h0, (self.pads[0], 0)))) + self.skip(h0)
+        return F.relu(self.conv_2(F.pad(h1, (self.pads[1], 0)))) + h1
+
+    ours = Predictor.features
+    Predictor.features = library
+    try:
+        yield
+    finally:
+        Predictor.features = ours
+
+
+def _study_maml_config():
+    """The study's meta-training settings: the default rule with the experiment's keys."""
+    from exoadapt.meta.maml import MAMLConfig
+
+    experiment = yaml.safe_load((REPO / "config/train/experiment/meta_training.yaml").read_text())
+    return MAMLConfig(**experiment["maml"])
 
 
 def _met(value: float, rule: tuple[str, float]) -> bool:
@@ -145,13 +202,15 @@ def run() -> dict:
     from exoadapt.model.network import NetworkConfig, parameter_count
 
     network_config, maml_config = NetworkConfig(), MAMLConfig()
+    study_config = _study_maml_config()
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
         if (DATASET / "manifest.json").is_file():
-            batches, (demo_x, demo_y), source = _real_inputs(maml_config, network_config)
+            inputs = _real_inputs(maml_config, network_config, study_config.rollout_steps)
         else:
-            batches, (demo_x, demo_y), source = _synthetic_inputs(maml_config, network_config)
+            inputs = _synthetic_inputs(maml_config, network_config, study_config.rollout_steps)
+        batches, (demo_x, demo_y), (rolled, velocity), source = inputs
         ours = MAML(network_config, maml_config, SEED)
         peer = MAML(network_config, maml_config, SEED)  # the same initial weights
 
@@ -180,6 +239,22 @@ def run() -> dict:
         our_rate = 1.0 / statistics.median(our_times)
         peer_rate = 1.0 / statistics.median(peer_times)
 
+        # Ours against the library's convolutions at the study's settings, on learners of
+        # the same initial weights.
+        theirs = MAML(network_config, study_config, SEED, velocity=velocity)
+        mine = MAML(network_config, study_config, SEED, velocity=velocity)
+        _cpu_per_meta_step(mine.meta_step, rolled, WARMUP_STEPS, 0)
+        with _library_convolutions():
+            _cpu_per_meta_step(theirs.meta_step, rolled, WARMUP_STEPS, 0)
+        cpu_times, library_times = [], []
+        for repeat in range(REPEATS):
+            offset = repeat * STEPS_PER_REPEAT
+            cpu_times.append(_cpu_per_meta_step(mine.meta_step, rolled, STEPS_PER_REPEAT, offset))
+            with _library_convolutions():
+                library_times.append(
+                    _cpu_per_meta_step(theirs.meta_step, rolled, STEPS_PER_REPEAT, offset)
+                )
+
         adapt_times = []
         for _ in range(ADAPT_REPEATS):
             started = time.perf_counter()
@@ -204,6 +279,11 @@ def run() -> dict:
         "meta_steps_per_s": round(our_rate, 3),
         "higher_meta_steps_per_s": round(peer_rate, 3),
         "ratio_vs_higher": round(our_rate / peer_rate, 3),
+        "study_meta_steps_per_s": round(1.0 / statistics.median(cpu_times), 3),
+        "library_conv_meta_steps_per_s": round(1.0 / statistics.median(library_times), 3),
+        "ratio_vs_library_conv": round(
+            statistics.median(library_times) / statistics.median(cpu_times), 3
+        ),
         "max_abs_grad_diff": difference,
         "adapt_5_steps_ms": round(1000 * statistics.median(adapt_times), 3),
         "predict_p99_ms": round(1000 * p99, 4),
@@ -218,6 +298,8 @@ def run() -> dict:
         "details": {
             "meta_step_ms": [round(1000 * t, 2) for t in our_times],
             "higher_meta_step_ms": [round(1000 * t, 2) for t in peer_times],
+            "meta_step_cpu_ms": [round(1000 * t, 2) for t in cpu_times],
+            "library_conv_meta_step_cpu_ms": [round(1000 * t, 2) for t in library_times],
             "largest_abs_meta_grad": largest,
             "adapt_ms": [round(1000 * t, 2) for t in adapt_times],
             "predict_p50_ms": round(1000 * statistics.median(predict_times), 4),
@@ -230,6 +312,7 @@ def run() -> dict:
             "query_windows": maml_config.query_windows,
             "inner_steps": maml_config.inner_steps,
             "inner_lr": maml_config.inner_lr,
+            "study_maml": asdict(study_config),
             "outer": f"Adam, lr {maml_config.outer_lr}",
             "network": asdict(network_config),
             "parameters": parameter_count(ours.network),

@@ -10,8 +10,10 @@ from torch.distributions import Normal, kl_divergence
 from exoadapt.model.network import (
     NetworkConfig,
     TaskNetwork,
+    causal_convolution,
     kl_to_standard_normal,
     parameter_count,
+    pointwise,
     task_loss,
 )
 
@@ -107,6 +109,39 @@ def test_dilated_convolutions_are_causal_and_the_last_step_sees_the_whole_window
     assert torch.all(reach[-1] > 0)  # the last output reads every sample of the window
     # Causal: no output depends on a later sample.
     assert torch.all(torch.triu(reach, diagonal=1) == 0)
+
+
+@pytest.mark.parametrize("config", [SMALL, NetworkConfig()], ids=["small", "default"])
+def test_the_matrix_product_convolutions_are_the_library_convolutions(config):
+    """The channels-last products compute what nn.Conv1d does on the padded window (values
+    and every gradient), up to the order of the floating-point sums."""
+    predictor = network(config).predictor
+    x, _ = windows(16, config)
+    x.requires_grad_(True)
+    channels_first = x.transpose(1, 2)
+
+    def library(conv, h, pad):
+        return conv(torch.nn.functional.pad(h, (pad, 0)))
+
+    ours_1 = causal_convolution(predictor.conv_1, x, predictor.pads[0])
+    theirs_1 = library(predictor.conv_1, channels_first, predictor.pads[0])
+    torch.testing.assert_close(ours_1.transpose(1, 2), theirs_1)
+    torch.testing.assert_close(
+        pointwise(predictor.skip, x).transpose(1, 2), predictor.skip(channels_first)
+    )
+    h1 = torch.relu(theirs_1) + predictor.skip(channels_first)
+    theirs = torch.relu(library(predictor.conv_2, h1, predictor.pads[1])) + h1
+    ours = predictor.features(x)
+    torch.testing.assert_close(ours, theirs)
+    weights = torch.randn_like(ours)
+    inputs = [x, *predictor.parameters()]
+    ours_grads = torch.autograd.grad((ours * weights).sum(), inputs, allow_unused=True)
+    theirs_grads = torch.autograd.grad((theirs * weights).sum(), inputs, allow_unused=True)
+    for mine, reference in zip(ours_grads, theirs_grads, strict=True):
+        if reference is None:  # the MLP's parameters: outside the features
+            assert mine is None
+            continue
+        torch.testing.assert_close(mine, reference)
 
 
 def test_default_receptive_field_is_21_samples():
