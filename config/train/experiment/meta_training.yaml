@@ -18,7 +18,7 @@ tracking:
 # tasks, by their 100 ms rollout error after 5 adaptation steps: one-step losses from
 # random weights 1.55 deg; rollout losses from random weights 1.41; the pretrained network
 # alone 1.34; from it with the unclipped meta-gradient at 1e-3 1.37, clipped 1.27 to 1.28
-# (to 10 at 1e-3 or 3e-4, to 1 at 3e-4). About 1.4 s a meta-step, 7 minutes for the 300.
+# (to 10 at 1e-3 or 3e-4, to 1 at 3e-4). About 2.3 s a meta-step in `all`, 12 minutes for the 300.
 maml:
   rollout_steps: 10
   inner_max_grad_norm: 1.0
