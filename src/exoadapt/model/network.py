@@ -182,9 +182,9 @@ def causal_convolution(conv: nn.Conv1d, h: torch.Tensor, pad: int) -> torch.Tens
     (N, time, channels out). Computed channels last as one matrix product of the K
     dilated shifts of ``h`` side by side with the kernel: the same function as
     ``conv(F.pad(h.transpose(1, 2), (pad, 0)))`` transposed, in another order of
-    floating-point sums. It is the whole reason for the form: these convolutions are tiny
-    (2 and 8 channels), and as library convolutions, grouped per task under vmap and
-    differentiated twice by MAML, they took about a third more of a meta-step's time."""
+    floating-point sums. Why this form: the convolutions are tiny (2 and 8 channels), and as
+    library convolutions, grouped per task under vmap and differentiated twice by MAML,
+    they took about half of a meta-step's time (``benchmarks/bench_maml.py`` compares)."""
     weight = conv.weight  # (out, in, K)
     out_channels, in_channels, kernel = weight.shape
     dilation, length = conv.dilation[0], h.shape[1]
