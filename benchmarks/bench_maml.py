@@ -64,6 +64,7 @@ STEPS_PER_REPEAT = 3
 WARMUP_STEPS = 2
 ADAPT_REPEATS = 15
 PREDICT_CALLS = 3000
+CPU = time.process_time
 SYNTHETIC_DEMO_WINDOWS = 900  # about the support part of a dataset trajectory
 
 TARGETS = {
@@ -148,20 +149,13 @@ def _synthetic_inputs(maml_config, network_config, rollout_steps: int):
     return batches, (demo_x[0], demo_y[0]), (rolled, velocity), source
 
 
-def _meta_steps(step, batches, count: int, offset: int) -> float:
-    """Wall seconds per meta-step over ``count`` steps."""
-    started = time.perf_counter()
+def _meta_steps(step, batches, count: int, offset: int, clock=time.perf_counter) -> float:
+    """Seconds of ``clock`` (wall by default; ``time.process_time``: this process's CPU,
+    every thread) per meta-step over ``count`` steps."""
+    started = clock()
     for i in range(count):
         step(batches[(offset + i) % len(batches)])
-    return (time.perf_counter() - started) / count
-
-
-def _cpu_per_meta_step(step, batches, count: int, offset: int) -> float:
-    """CPU seconds (this process, every thread) per meta-step over ``count`` steps."""
-    started = time.process_time()
-    for i in range(count):
-        step(batches[(offset + i) % len(batches)])
-    return (time.process_time() - started) / count
+    return (clock() - started) / count
 
 
 @contextlib.contextmanager
@@ -243,16 +237,16 @@ def run() -> dict:
         # the same initial weights.
         theirs = MAML(network_config, study_config, SEED, velocity=velocity)
         mine = MAML(network_config, study_config, SEED, velocity=velocity)
-        _cpu_per_meta_step(mine.meta_step, rolled, WARMUP_STEPS, 0)
+        _meta_steps(mine.meta_step, rolled, WARMUP_STEPS, 0, CPU)
         with _library_convolutions():
-            _cpu_per_meta_step(theirs.meta_step, rolled, WARMUP_STEPS, 0)
+            _meta_steps(theirs.meta_step, rolled, WARMUP_STEPS, 0, CPU)
         cpu_times, library_times = [], []
         for repeat in range(REPEATS):
             offset = repeat * STEPS_PER_REPEAT
-            cpu_times.append(_cpu_per_meta_step(mine.meta_step, rolled, STEPS_PER_REPEAT, offset))
+            cpu_times.append(_meta_steps(mine.meta_step, rolled, STEPS_PER_REPEAT, offset, CPU))
             with _library_convolutions():
                 library_times.append(
-                    _cpu_per_meta_step(theirs.meta_step, rolled, STEPS_PER_REPEAT, offset)
+                    _meta_steps(theirs.meta_step, rolled, STEPS_PER_REPEAT, offset, CPU)
                 )
 
         adapt_times = []
