@@ -60,7 +60,12 @@ rule all:
         DATASET_OUTPUTS,
         MLFLOW_READY,
         (
-            [*META_TRAIN_OUTPUTS.values(), *PRETRAIN_OUTPUTS.values(), *EVALUATION_OUTPUTS.values()]
+            [
+                *META_TRAIN_OUTPUTS.values(),
+                *PRETRAIN_OUTPUTS.values(),
+                *MATCHED_OUTPUTS.values(),
+                *EVALUATION_OUTPUTS.values(),
+            ]
             if config["train"]["in_all"]
             else []
         ),

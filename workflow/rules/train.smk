@@ -1,5 +1,7 @@
 import sys
 
+from exoadapt.meta.experiments import compute_matched_overrides, experiment_steps
+
 # Training infrastructure. The MLflow store is initialised by exactly one job; training
 # rules take its sentinel as input (never the database file).
 
@@ -36,10 +38,11 @@ TRAIN_OUTPUTS = {
             ("config", "yaml"),
         )
     }
-    for folder in ("meta_training", "pretraining")
+    for folder in ("meta_training", "pretraining", "pretraining_matched")
 }
 META_TRAIN_OUTPUTS = TRAIN_OUTPUTS["meta_training"]
 PRETRAIN_OUTPUTS = TRAIN_OUTPUTS["pretraining"]
+MATCHED_OUTPUTS = TRAIN_OUTPUTS["pretraining_matched"]
 META_TRAIN_INPUTS = {
     "manifest": f"{DATASET_ROOT}/manifest.json",
     "shards": [
@@ -132,6 +135,47 @@ rule pretrain:
         TRAIN_SHELL
 
 
+# The compute-matched baseline: pretraining continued from rule pretrain's weights for as
+# many further steps as meta-training takes (its experiment's train.steps), on the same
+# batches (the same seed), so that meta_train and this differ in the objective alone, not
+# in how long each trained; scored beside pretrain + fine-tune with the same adaptation.
+try:
+    experiment_steps(config["train"]["experiment"])
+except ValueError as failure:
+    raise WorkflowError(f"{_config_sources()}: train.experiment: {failure}") from None
+
+
+rule pretrain_matched:
+    input:
+        **META_TRAIN_INPUTS,
+        init_model=PRETRAIN_OUTPUTS["model"],
+    output:
+        **MATCHED_OUTPUTS,
+    params:
+        seed=config["seed"],
+        device=config["train"]["device"],
+        experiment=config["train"]["pretrain_experiment"],
+        extra=lambda wildcards, input: " ".join(
+            [
+                *compute_matched_overrides(config["train"]["experiment"], input.init_model),
+                "tracking.experiment=pretraining",
+                "tracking.run_name=pretraining_matched",
+            ]
+        ),
+        dataset=lambda wildcards, input: Path(input.manifest).parent.as_posix(),
+        app=TRAIN_APP,
+        hydra_dir=f"{TRAIN_ROOT}/pretraining_matched/hydra",
+        checkpoints=f"{TRAIN_ROOT}/checkpoints",
+    log:
+        "results/logs/train/pretrain_matched.log",
+    benchmark:
+        "results/benchmarks/train/pretrain_matched.tsv",
+    priority: CRITICAL_PATH_PRIORITY
+    threads: 1
+    shell:
+        TRAIN_SHELL
+
+
 # A grid sweep over the inner and outer rates (config/train/sweep/grid.yaml): one MLflow
 # parent run in experiment sweeps, a child per trial. Trials run one after another, or with
 # train.sweep_launcher: slurm each as a SLURM job (Hydra's submitit launcher). Not in `all`
@@ -208,13 +252,14 @@ EVALUATION_DATA = {
 }
 
 
-# Every method but the meta-learned network needs only the pretrained one: scored while
+# Every method but the meta-learned network needs only the pretrained ones: scored while
 # meta-training runs, on the core it leaves idle. Rule evaluate joins them (the same
 # numbers as scoring all in one job).
 rule evaluate_baselines:
     input:
         **EVALUATION_DATA,
         pretrain_model=PRETRAIN_OUTPUTS["model"],
+        matched_model=MATCHED_OUTPUTS["model"],
     output:
         EVALUATION_BASELINES,
     params:
@@ -236,6 +281,7 @@ rule evaluate:
         baselines=EVALUATION_BASELINES,
         meta_model=META_TRAIN_OUTPUTS["model"],
         pretrain_model=PRETRAIN_OUTPUTS["model"],
+        matched_model=MATCHED_OUTPUTS["model"],
         store=MLFLOW_READY,
     output:
         **EVALUATION_OUTPUTS,

@@ -12,6 +12,7 @@ def main(smk, log):
         dataset_dir=Path(smk.input.manifest).parent,
         meta_model=Path(smk.input.meta_model),
         pretrain_model=Path(smk.input.pretrain_model),
+        matched_model=Path(smk.input.matched_model),
         per_trajectory=Path(smk.output.per_trajectory),
         table=Path(smk.output.table),
         summary=Path(smk.output.summary),

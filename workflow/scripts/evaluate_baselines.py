@@ -16,6 +16,7 @@ def main(smk, log):
     files = BaselineFiles(
         dataset_dir=Path(smk.input.manifest).parent,
         pretrain_model=Path(smk.input.pretrain_model),
+        matched_model=Path(smk.input.matched_model),
         out=Path(smk.output[0]),
         recordings=recording_files(smk.input.real_motion, smk.input.real_tables),
     )

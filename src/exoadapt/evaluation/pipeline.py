@@ -62,6 +62,9 @@ class EvaluationFiles:
     # from other inputs than this evaluation's (another dataset, pretrained model, window,
     # settings or seed) are not used: the baselines are then scored here.
     baselines: Path | None = None
+    # Pretraining continued for meta-training's steps (rule pretrain_matched), scored as
+    # pretrain_matched_finetune; None: not scored.
+    matched_model: Path | None = None
 
 
 BASELINE_PROVENANCE_KEY = b"exoadapt.evaluation.baselines"
@@ -85,6 +88,7 @@ class BaselineFiles:
     pretrain_model: Path
     out: Path  # parquet: the per-trajectory rows of every method but meta
     recordings: tuple[ClipFiles, ...] = ()
+    matched_model: Path | None = None  # as EvaluationFiles.matched_model
 
 
 @dataclass(frozen=True)
@@ -146,12 +150,17 @@ def _read_inputs(
 
 
 def _baseline_provenance(
-    inputs: _Inputs, pretrain_model: Path, settings: EvaluationSettings, seed: int
+    inputs: _Inputs,
+    pretrain_model: Path,
+    matched_model: Path | None,
+    settings: EvaluationSettings,
+    seed: int,
 ) -> dict[str, Any]:
     """What the baselines' numbers depend on: equal for two evaluations, equal numbers."""
     return {
         "dataset_manifest_sha256": sha256_of(inputs.manifest_path),
         "pretrain_model_sha256": sha256_of(pretrain_model),
+        "matched_model_sha256": sha256_of(matched_model) if matched_model else None,
         "window": inputs.window,
         "support_rollout": inputs.support_rollout,
         "trajectories": [t.trajectory for t in inputs.data.trajectories],
@@ -170,12 +179,25 @@ def run_baseline_evaluation(
     with its provenance in the file's metadata)."""
     torch.set_num_threads(threads)
     pretrain_file = read_model_file(files.pretrain_model)
-    inputs = _read_inputs(files.dataset_dir, files.recordings, settings, (pretrain_file,))
+    matched_file = read_model_file(files.matched_model) if files.matched_model else None
+    inputs = _read_inputs(
+        files.dataset_dir,
+        files.recordings,
+        settings,
+        (pretrain_file, *([matched_file] if matched_file else [])),
+    )
     log.info("%d evaluation trajectories, %d left out", len(inputs.data), len(inputs.excluded))
     rows = evaluate(
-        inputs.data, None, NetworkModel.of(pretrain_file, inputs.velocity), settings, seed
+        inputs.data,
+        None,
+        NetworkModel.of(pretrain_file, inputs.velocity),
+        settings,
+        seed,
+        matched=NetworkModel.of(matched_file, inputs.velocity) if matched_file else None,
     )
-    provenance = _baseline_provenance(inputs, files.pretrain_model, settings, seed)
+    provenance = _baseline_provenance(
+        inputs, files.pretrain_model, files.matched_model, settings, seed
+    )
     table = pa.Table.from_pandas(rows, preserve_index=False)
     metadata = {**(table.schema.metadata or {}), BASELINE_PROVENANCE_KEY: json.dumps(provenance)}
     with atomic_path(files.out) as temporary:
@@ -219,21 +241,30 @@ def run_evaluation(
         read_model_file(files.meta_model),
         read_model_file(files.pretrain_model),
     )
-    inputs = _read_inputs(files.dataset_dir, files.recordings, settings, (meta_file, pretrain_file))
+    matched_file = read_model_file(files.matched_model) if files.matched_model else None
+    inputs = _read_inputs(
+        files.dataset_dir,
+        files.recordings,
+        settings,
+        (meta_file, pretrain_file, *([matched_file] if matched_file else [])),
+    )
     data, excluded, velocity = inputs.data, inputs.excluded, inputs.velocity
     log.info("%d evaluation trajectories, %d left out", len(data), len(excluded))
     for trajectory, why in excluded:
         log.info("left out %s: %s", trajectory, why)
     meta = NetworkModel.of(meta_file, velocity)
     pretrain = NetworkModel.of(pretrain_file, velocity)
+    matched = NetworkModel.of(matched_file, velocity) if matched_file else None
     baselines = None
     if files.baselines is not None:
-        provenance = _baseline_provenance(inputs, files.pretrain_model, settings, seed)
+        provenance = _baseline_provenance(
+            inputs, files.pretrain_model, files.matched_model, settings, seed
+        )
         baselines = _precomputed_baselines(files.baselines, provenance)
         if baselines is None:
             log.info("%s was made from other inputs: scoring the baselines here", files.baselines)
     if baselines is None:
-        per_trajectory = evaluate(data, meta, pretrain, settings, seed)
+        per_trajectory = evaluate(data, meta, pretrain, settings, seed, matched=matched)
     else:
         meta_rows = evaluate(data, meta, None, settings, seed)
         per_trajectory = sorted_table(pd.concat([baselines, meta_rows], ignore_index=True))
@@ -256,8 +287,10 @@ def run_evaluation(
         "dataset_manifest_sha256": sha256_of(inputs.manifest_path),
         "meta_model_sha256": sha256_of(files.meta_model),
         "pretrain_model_sha256": sha256_of(files.pretrain_model),
+        "matched_model_sha256": sha256_of(files.matched_model) if files.matched_model else None,
         "meta_model_metadata": dict(meta_file.metadata),
         "pretrain_model_metadata": dict(pretrain_file.metadata),
+        "matched_model_metadata": dict(matched_file.metadata) if matched_file else None,
     }
     counts = per_trajectory.drop_duplicates("trajectory").groupby("protocol")
     document = {

@@ -42,6 +42,7 @@ SUMMARY_COLUMNS = (
 LABELS = {
     "meta": "meta-learned (MAML)",
     "pretrain_finetune": "pretrain + fine-tune",
+    "pretrain_matched_finetune": "pretrain, compute-matched, + fine-tune",
     "scratch": "from scratch on the demo",
     "promp": "ProMP conditioning",
     "zero_order_hold": "zero-order hold",
@@ -102,8 +103,10 @@ def headline(
     steps = settings.headline_steps
     meta = _unit_scores(scope, "meta", steps)
     comparisons = {}
+    # Against every baseline scored (the compute-matched one needs its own training run).
+    scored = set(scope["method"])
     for method in METHODS:
-        if method == "meta":
+        if method == "meta" or method not in scored:
             continue
         their_steps = baseline_steps(scope, method, steps)
         theirs = _unit_scores(scope, method, their_steps).reindex(meta.index)

@@ -6,6 +6,9 @@ Methods (``METHODS``):
 - ``pretrain_finetune``: the network pretrained on all meta-training tasks (same data and
   budget as meta-training, ``train.objective=pretrain``), fine-tuned with the same steps,
   rates and demonstration;
+- ``pretrain_matched_finetune``: the compute-matched baseline, that network trained on for
+  as many further steps as meta-training took from it (rule pretrain_matched), fine-tuned
+  the same way: meta-learning against the same training time spent on ordinary training;
 - ``scratch``: the same network freshly initialised and trained on the demonstration
   alone (``scratch_steps`` Adam steps, full batch, the one-step loss: see
   ``forecast.scratch_parameters``);
@@ -130,14 +133,16 @@ def evaluate(
     pretrain: NetworkModel | None,
     settings: EvaluationSettings,
     seed: int,
+    matched: NetworkModel | None = None,
 ) -> pd.DataFrame:
     """The per-trajectory table (``PER_TRAJECTORY_COLUMNS``) of every method; with ``meta``
     None, of every method but ``meta`` (rule ``evaluate_baselines``, which needs no
-    meta-learned model), with ``pretrain`` None of ``meta`` alone. The scratch baseline
-    trains the pretrained network's architecture afresh (meta-training's, by default)."""
-    models = {"meta": meta, "pretrain": pretrain}
+    meta-learned model), with ``pretrain`` None of ``meta`` (and ``matched``) alone. The
+    scratch baseline trains the pretrained network's architecture afresh (meta-training's,
+    by default). ``matched``: the compute-matched pretrained network, if scored."""
+    models = {"meta": meta, "pretrain": pretrain, "matched": matched}
     if not any(models.values()):
-        raise ValueError("evaluate needs the meta-learned model, the pretrained one or both")
+        raise ValueError("evaluate needs at least one of the networks: meta-learned, pretrained")
     for name, model in models.items():
         if model is None:
             continue
@@ -150,7 +155,11 @@ def evaluate(
             )
     adapted = {
         method: model
-        for method, model in (("meta", meta), ("pretrain_finetune", pretrain))
+        for method, model in (
+            ("meta", meta),
+            ("pretrain_finetune", pretrain),
+            ("pretrain_matched_finetune", matched),
+        )
         if model is not None
     }
     scratch_network = pretrain.network if pretrain is not None else None

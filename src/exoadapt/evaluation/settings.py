@@ -10,9 +10,11 @@ from typing import Any
 from exoadapt.dataset.contract import PROTOCOLS
 from exoadapt.evaluation.primitives import ProMPSettings
 
-# The methods an evaluation scores: two adapted on the demonstration step by step, the
-# rest baselines with one value each.
-ADAPTED_METHODS = ("meta", "pretrain_finetune")
+# The methods an evaluation scores: three adapted on the demonstration step by step (the
+# meta-learned network, the pretrained one, and the pretrained one trained on for as many
+# further steps as meta-training took: the compute-matched baseline), the rest baselines
+# with one value each.
+ADAPTED_METHODS = ("meta", "pretrain_finetune", "pretrain_matched_finetune")
 METHODS = (*ADAPTED_METHODS, "scratch", "promp", "zero_order_hold", "constant_velocity")
 
 EVALUATION_PROTOCOLS = tuple(p for p in PROTOCOLS if p != "meta_train")
