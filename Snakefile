@@ -44,6 +44,7 @@ include: "workflow/rules/dataset.smk"
 include: "workflow/rules/train.smk"
 include: "workflow/rules/sessions.smk"
 include: "workflow/rules/analysis.smk"
+include: "workflow/rules/meta_ablations.smk"
 
 
 rule all:

@@ -74,9 +74,10 @@ mlflow:
 
 # Meta-training (the Hydra app python -m exoadapt.meta.train; its config is config/train/).
 # Rule pretrain, the fine-tuning baseline (in `all`, about 2 minutes: 300 steps of ordinary
-# training on 100 ms rollouts), then rule meta_train from its weights (in `all`, about 7
-# minutes on one thread: 300 meta-steps), both with in_all; rule sweep, a grid over the
-# MAML rates, is its own target: `snakemake sweep`.
+# training on 100 ms rollouts), then rule meta_train from its weights (in `all`, about 12
+# minutes on one thread: 300 meta-steps) and rule pretrain_matched, the compute-matched
+# baseline (pretraining continued for as many steps as meta-training takes), all with
+# in_all; rule sweep, a grid over the MAML rates, is its own target: `snakemake sweep`.
 train:
   in_all: true
   experiment: meta_training       # rule meta_train's and the sweep's (config/train/experiment/)
@@ -88,8 +89,8 @@ train:
                                   # slurm (each a SLURM job: config/train/hydra/launcher/slurm.yaml)
 
 # Evaluation (rule evaluate, in `all` with train.in_all): the meta-learned network and its
-# baselines (pretrain + fine-tune, from scratch on the demo, ProMP conditioning, zero-order
-# hold, constant velocity) on the evaluation partition's three protocols and, with
+# baselines (pretrain + fine-tune, the same compute-matched, from scratch on the demo, ProMP
+# conditioning, zero-order hold, constant velocity) on the evaluation partition's three protocols and, with
 # real_recordings, on the real recordings and videos above (protocol real_recording: real
 # human motion no network has seen, the first half of each the demonstration); errors after
 # 0 .. max_steps adaptation steps at each horizon, means over units with CIs
@@ -105,6 +106,15 @@ evaluation:
   headline_steps: 5
   headline_horizon_ms: 100
   real_recordings: true
+
+# The fair test of meta-learning (`snakemake meta_ablations`, not in `all`): the three
+# trained networks (meta-learned, pretrained, compute-matched) trained again with each
+# further training seed (seed + 1, ...; the study's own networks are the first) and
+# compared over seeds and units (results/evaluation/fair_comparison.csv; the interval a
+# bootstrap of seeds and units both, exoadapt.evaluation.seeds).
+meta_ablations:
+  training_seeds: 3
+  bootstrap_samples: 10000
 
 # Per-subject sessions (results/subjects/{subject}/{task}/, exoadapt.subjects): for each
 # evaluation subject, task and arm used, an unpowered demonstration, adaptation of the

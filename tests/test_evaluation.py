@@ -31,8 +31,10 @@ from exoadapt.evaluation.forecast import (
 from exoadapt.evaluation.pipeline import (
     BaselineFiles,
     EvaluationFiles,
+    NetworkFiles,
     run_baseline_evaluation,
     run_evaluation,
+    run_network_evaluation,
 )
 from exoadapt.evaluation.primitives import ProMPSettings
 from exoadapt.evaluation.report import headline, summarise
@@ -43,6 +45,7 @@ from exoadapt.meta.checkpoint import ModelFile, write_model_file
 from exoadapt.meta.maml import MAML, MAMLConfig, adapt, loss_at
 from exoadapt.model.network import NetworkConfig
 from exoadapt.model.rollout import VelocityRule
+from exoadapt.motion.clip import sha256_of
 from exoadapt.tracking.runs import Store
 from exoadapt.tracking.store import StoreLayout, initialise_store, write_store_record
 
@@ -593,3 +596,59 @@ def test_the_rule_scores_real_recordings_zero_shot_and_adapted(
         dpi=60,
     )
     assert off["real_recordings"] is None
+
+
+def test_the_compute_matched_baseline_is_scored_and_compared_as_pretrain_finetune_is(
+    evaluation_inputs, tmp_path
+):
+    root, meta, pretrain, _ = evaluation_inputs
+    matched = tmp_path / "matched.pt"
+    write_model_file(matched, ModelFile.of(MAML(SMALL, SMALL_MAML, seed=3)))
+    whole = replace(
+        files_under(tmp_path / "whole", root, meta, pretrain, None), matched_model=matched
+    )
+    document = run_evaluation(whole, TINY, seed=7, dpi=60)
+    per_trajectory = pd.read_csv(whole.per_trajectory)
+    mine = per_trajectory[per_trajectory["method"] == "pretrain_matched_finetune"]
+    assert sorted(set(mine["steps"])) == [0, 1, 2] and len(mine) == 8 * 3 * 3
+    theirs = per_trajectory[per_trajectory["method"] == "pretrain_finetune"]
+    assert not np.array_equal(mine["rmse_rad"].to_numpy(), theirs["rmse_rad"].to_numpy())
+    compared = document["headline"]["baselines"]["pretrain_matched_finetune"]
+    assert compared["steps"] == TINY.headline_steps  # at the meta network's steps
+    assert document["provenance"]["matched_model_sha256"] == sha256_of(matched)
+    # Scored apart by rule evaluate_baselines: the very numbers of one job.
+    baselines = tmp_path / "baselines.parquet"
+    rows = run_baseline_evaluation(
+        BaselineFiles(root, pretrain, baselines, matched_model=matched), TINY, seed=7
+    )
+    assert "pretrain_matched_finetune" in set(rows["method"])
+    joined = replace(whole, per_trajectory=tmp_path / "joined.csv", baselines=baselines)
+    run_evaluation(joined, TINY, seed=7, dpi=60)
+    assert joined.per_trajectory.read_bytes() == whole.per_trajectory.read_bytes()
+    # Baselines scored without it are not the ones this evaluation needs: scored again.
+    run_baseline_evaluation(BaselineFiles(root, pretrain, baselines), TINY, seed=7)
+    again = replace(joined, per_trajectory=tmp_path / "again.csv")
+    run_evaluation(again, TINY, seed=7, dpi=60)
+    assert again.per_trajectory.read_bytes() == whole.per_trajectory.read_bytes()
+
+
+def test_a_training_seeds_networks_are_scored_as_the_studys_are(evaluation_inputs, tmp_path):
+    """Rule seed_evaluate: the three networks' rows, the very numbers the study's evaluation
+    gives the same models, and none of the untrained baselines."""
+    root, meta, pretrain, _ = evaluation_inputs
+    matched = tmp_path / "matched.pt"
+    write_model_file(matched, ModelFile.of(MAML(SMALL, SMALL_MAML, seed=3)))
+    whole = replace(
+        files_under(tmp_path / "whole", root, meta, pretrain, None), matched_model=matched
+    )
+    run_evaluation(whole, TINY, seed=7, dpi=60)
+    out = tmp_path / "networks.parquet"
+    rows = run_network_evaluation(NetworkFiles(root, meta, pretrain, matched, out), TINY, seed=7)
+    assert set(rows["method"]) == {"meta", "pretrain_finetune", "pretrain_matched_finetune"}
+    study = pd.read_csv(whole.per_trajectory)
+    study = study[study["method"].isin(set(rows["method"]))].reset_index(drop=True)
+    written = pd.read_parquet(out)
+    assert list(written.columns) == list(PER_TRAJECTORY_COLUMNS)
+    np.testing.assert_allclose(written["rmse_rad"], study["rmse_rad"], rtol=1e-8)
+    keys = ["trajectory", "method", "steps", "horizon_ms"]
+    pd.testing.assert_frame_equal(written[keys], study[keys])

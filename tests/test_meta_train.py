@@ -25,6 +25,7 @@ from hydra.errors import ConfigCompositionException
 from exoadapt.dataset.contract import SHARD_COLUMNS
 from exoadapt.errors import InputError
 from exoadapt.meta.checkpoint import read_model_file
+from exoadapt.meta.experiments import compute_matched_overrides, experiment_steps
 from exoadapt.meta.maml import MAML, adapt
 from exoadapt.meta.train import run_job, typed
 from exoadapt.meta.training import (
@@ -261,6 +262,39 @@ def test_meta_training_can_start_from_the_pretrained_weights(dataset, tmp_path):
     with pytest.raises(InputError, match="network config") as error:
         start_from_model(MAML(other.model, other.maml, 0), pretrained)
     assert str(pretrained) in str(error.value)
+
+
+def test_the_compute_matched_baseline_trains_on_for_meta_trainings_steps(dataset, tmp_path):
+    """Rule pretrain_matched's overrides: ordinary training continued from the pretrained
+    weights for exactly as many steps as the meta-training experiment takes; a seed makes
+    the same weights twice, another seed others."""
+    run_job(tiny_config(dataset, tmp_path / "pre", PRETRAIN))
+    pretrained = tmp_path / "pre" / "model.pt"
+    meta_steps = experiment_steps("tiny")
+    assert meta_steps == typed(tiny_config(dataset, tmp_path / "m")).train.steps
+    extra = [*compute_matched_overrides("tiny", pretrained), "train.log_every=1"]
+    assert f"train.steps={meta_steps}" in extra and PRETRAIN in extra
+    for name, seed in (("a", 1), ("b", 1), ("c", 2)):
+        run_job(tiny_config(dataset, tmp_path / name, *extra, f"train.seed={seed}"))
+    first, other = (read_model_file(tmp_path / n / "model.pt") for n in "ac")
+    assert first.metadata["steps"] == meta_steps and first.metadata["objective"] == "pretrain"
+    assert (
+        first.metadata["init_model_sha256"] == hashlib.sha256(pretrained.read_bytes()).hexdigest()
+    )
+    history = json.loads((tmp_path / "a" / "metrics.json").read_text())["history"]
+    assert [record["step"] for record in history] == list(range(1, meta_steps + 1))
+    assert (tmp_path / "a" / "model.pt").read_bytes() == (tmp_path / "b" / "model.pt").read_bytes()
+    assert any(
+        not torch.equal(value, other.network_state[key])
+        for key, value in first.network_state.items()
+    )
+    start = read_model_file(pretrained).network_state
+    assert any(not torch.equal(value, start[key]) for key, value in first.network_state.items())
+    # The meta-learned network likewise: one seed twice the same bytes, another seed others.
+    for name, seed in (("m1", 1), ("m1again", 1), ("m2", 2)):
+        run_job(tiny_config(dataset, tmp_path / name, f"train.seed={seed}"))
+    model = lambda name: (tmp_path / name / "model.pt").read_bytes()  # noqa: E731
+    assert model("m1") == model("m1again") and model("m1") != model("m2")
 
 
 def test_pretraining_lowers_the_loss_on_a_tiny_dataset(dataset, tmp_path):

@@ -81,6 +81,7 @@ def test_dry_run_all(tmp_path):
         "mlflow_init",
         "meta_train",
         "pretrain",
+        "pretrain_matched",
         "evaluate_baselines",
         "evaluate",
         "task_table",
@@ -147,6 +148,41 @@ def test_meta_training_starts_from_the_pretrained_model_when_configured(tmp_path
         assert ("pretrain" in rules_of(jobs)) is start
 
 
+def test_the_compute_matched_baseline_trains_on_from_the_pretrained_model(tmp_path):
+    """Rule pretrain_matched continues from rule pretrain's weights (the app's overrides
+    are tested with the app); both evaluation rules score it."""
+    jobs = dry_run(["all"], workdir=tmp_path)
+    (matched,) = [job for job in jobs if job.rule == "pretrain_matched"]
+    assert "results/train/pretraining/model.pt" in matched.inputs
+    assert "results/train/pretraining_matched/model.pt" in matched.outputs
+    for rule in ("evaluate_baselines", "evaluate"):
+        (job,) = [job for job in jobs if job.rule == rule]
+        assert "results/train/pretraining_matched/model.pt" in job.inputs, rule
+    message = _failure_message(config={"train": {"experiment": "absent"}}, workdir=tmp_path)
+    assert "train.experiment: " in message and "no training experiment 'absent'" in message
+
+
+def test_meta_ablations_trains_the_networks_again_with_each_further_seed(tmp_path):
+    jobs = dry_run(["meta_ablations"], workdir=tmp_path)
+    seeded = [job for job in jobs if job.rule.startswith("seed_")]
+    assert sorted({job.rule for job in seeded}) == [
+        "seed_evaluate",
+        "seed_meta_train",
+        "seed_pretrain",
+        "seed_pretrain_matched",
+    ]
+    assert len(seeded) == 4 * 2  # the study's seed is the first of three: two more
+    (meta,) = [j for j in seeded if j.rule == "seed_meta_train" and "/20251/" in j.outputs[0]]
+    assert "results/train/seeds/20251/pretraining/model.pt" in meta.inputs
+    (comparison,) = [job for job in jobs if job.rule == "fair_comparison"]
+    assert "results/evaluation/per_trajectory.csv" in comparison.inputs  # the study's seed
+    assert not any(job.rule.startswith("seed_") for job in dry_run(["all"], workdir=tmp_path))
+    one = dry_run(
+        ["meta_ablations"], config={"meta_ablations": {"training_seeds": 1}}, workdir=tmp_path
+    )
+    assert not any(job.rule.startswith("seed_") for job in one)
+
+
 def test_the_sweep_driver_stays_local_when_its_trials_are_slurm_jobs(tmp_path):
     """With train.sweep_launcher: slurm the sweep job only submits its trials and waits:
     it runs where Snakemake runs, so it holds no cluster slot (nor the profile's GPU)."""
@@ -160,12 +196,9 @@ def test_the_sweep_driver_stays_local_when_its_trials_are_slurm_jobs(tmp_path):
 def test_the_slurm_profile_asks_gpus_for_the_training_rules_and_names_real_rules(tmp_path):
     profile = yaml.safe_load((REPO_ROOT / "profiles/slurm/config.yaml").read_text())
     per_rule = profile["set-resources"]
-    assert {rule for rule, resources in per_rule.items() if "gpu" in resources} == {
-        "pretrain",
-        "meta_train",
-        "sweep",
-    }
-    assert all(per_rule[rule]["gpu"] == 1 for rule in ("pretrain", "meta_train", "sweep"))
+    training = ("pretrain", "pretrain_matched", "meta_train", "sweep")
+    assert {rule for rule, resources in per_rule.items() if "gpu" in resources} == set(training)
+    assert all(per_rule[rule]["gpu"] == 1 for rule in training)
     planned = rules_of(dry_run(["all", "sweep"], workdir=tmp_path))
     assert set(per_rule) <= set(planned), set(per_rule) - set(planned)
 

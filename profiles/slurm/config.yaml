@@ -29,6 +29,7 @@ set-resources:
   dataset: { runtime: 30, mem_mb: 6000 }
   video_landmarks: { runtime: 30, mem_mb: 4000 }
   pretrain: { runtime: 120, mem_mb: 6000, gpu: 1 }
+  pretrain_matched: { runtime: 120, mem_mb: 6000, gpu: 1 }
   meta_train: { runtime: 240, mem_mb: 8000, gpu: 1 }
   sweep: { runtime: 720, mem_mb: 8000, gpu: 1 }
   evaluate: { runtime: 120, mem_mb: 8000 }

@@ -416,6 +416,14 @@ properties:
           task's sessions on the twin perform the recording (exoadapt.twin.recorded_motion)
           instead of the task generator's motion
         additionalProperties: { type: string, pattern: "^[A-Za-z0-9_.-]+/[A-Za-z0-9_.-]+$" }
+  meta_ablations:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: the trained networks over several training seeds (target meta_ablations)
+    properties:
+      training_seeds: { type: integer, minimum: 1, default: 3 }
+      bootstrap_samples: { type: integer, minimum: 100, default: 10000 }
   twin_effects:
     type: object
     additionalProperties: false

@@ -18,7 +18,7 @@ import hashlib
 import json
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -36,6 +36,7 @@ from exoadapt.evaluation.forecast import NetworkModel
 from exoadapt.evaluation.recordings import RealTrajectories, manifest_settings, real_trajectories
 from exoadapt.evaluation.report import headline, headline_lines, plot_evaluation, summarise
 from exoadapt.evaluation.run import PER_TRAJECTORY_COLUMNS, evaluate, sorted_table
+from exoadapt.evaluation.seeds import fair_comparison
 from exoadapt.evaluation.settings import REAL_PROTOCOL, EvaluationSettings
 from exoadapt.io import atomic_path, atomic_write_json, atomic_write_with
 from exoadapt.meta.checkpoint import read_model_file
@@ -203,6 +204,85 @@ def run_baseline_evaluation(
     with atomic_path(files.out) as temporary:
         pq.write_table(table.replace_schema_metadata(metadata), temporary)
     return rows
+
+
+@dataclass(frozen=True)
+class NetworkFiles:
+    """Rule seed_evaluate's inputs and its one output: one training seed's three networks,
+    scored as the study's are, without the untrained baselines."""
+
+    dataset_dir: Path
+    meta_model: Path
+    pretrain_model: Path
+    matched_model: Path
+    out: Path  # parquet: the per-trajectory rows of the three adapted methods
+    recordings: tuple[ClipFiles, ...] = ()
+
+
+def run_network_evaluation(
+    files: NetworkFiles, settings: EvaluationSettings, seed: int, threads: int = 1
+) -> pd.DataFrame:
+    torch.set_num_threads(threads)
+    models = tuple(
+        read_model_file(path)
+        for path in (files.meta_model, files.pretrain_model, files.matched_model)
+    )
+    inputs = _read_inputs(files.dataset_dir, files.recordings, settings, models)
+    meta, pretrain, matched = (NetworkModel.of(m, inputs.velocity) for m in models)
+    rows = evaluate(inputs.data, meta, pretrain, settings, seed, matched=matched, baselines=False)
+    provenance = {
+        "dataset_manifest_sha256": sha256_of(inputs.manifest_path),
+        **{
+            f"{name}_model_sha256": sha256_of(path)
+            for name, path in (
+                ("meta", files.meta_model),
+                ("pretrain", files.pretrain_model),
+                ("matched", files.matched_model),
+            )
+        },
+        "model_metadata": [dict(m.metadata) for m in models],  # seeds, steps, objectives
+        "settings": asdict(settings),
+        "seed": seed,
+    }
+    table = pa.Table.from_pandas(rows, preserve_index=False)
+    metadata = {**(table.schema.metadata or {}), b"exoadapt.evaluation": json.dumps(provenance)}
+    with atomic_path(files.out) as temporary:
+        pq.write_table(table.replace_schema_metadata(metadata), temporary)
+    return rows
+
+
+def run_fair_comparison(
+    study_per_trajectory: Path,
+    study_seed: int,
+    seed_tables: Mapping[int, Path],
+    out: Path,
+    confidence: float,
+    samples: int,
+    seed: int,
+) -> pd.DataFrame:
+    """Rule fair_comparison: the study's trained networks (its per-trajectory CSV, trained
+    with ``study_seed``) and those of every other training seed (rule seed_evaluate's
+    tables) compared over seeds and units (``exoadapt.evaluation.seeds``), to ``out``."""
+    per_seed = {study_seed: _read_table(study_per_trajectory)}
+    for training_seed, path in seed_tables.items():
+        if training_seed in per_seed:
+            raise ValueError(f"training seed {training_seed} given twice")
+        per_seed[training_seed] = _read_table(path)
+    table = fair_comparison(per_seed, confidence, samples, seed)
+    with atomic_path(out) as temporary:
+        table.to_csv(temporary, index=False, float_format="%.6g")
+    return table
+
+
+def _read_table(path: Path) -> pd.DataFrame:
+    try:
+        table = pd.read_csv(path) if path.suffix == ".csv" else pq.read_table(path).to_pandas()
+    except (OSError, ValueError, pa.ArrowException) as error:
+        raise InputError(path, f"not a readable table: {error}") from None
+    missing = set(PER_TRAJECTORY_COLUMNS) - set(table.columns)
+    if missing:
+        raise InputError(path, f"not per-trajectory scores: no column {sorted(missing)}")
+    return table
 
 
 def _precomputed_baselines(path: Path, provenance: dict[str, Any]) -> pd.DataFrame | None:

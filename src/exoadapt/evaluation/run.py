@@ -134,12 +134,14 @@ def evaluate(
     settings: EvaluationSettings,
     seed: int,
     matched: NetworkModel | None = None,
+    baselines: bool = True,
 ) -> pd.DataFrame:
     """The per-trajectory table (``PER_TRAJECTORY_COLUMNS``) of every method; with ``meta``
     None, of every method but ``meta`` (rule ``evaluate_baselines``, which needs no
     meta-learned model), with ``pretrain`` None of ``meta`` (and ``matched``) alone. The
     scratch baseline trains the pretrained network's architecture afresh (meta-training's,
-    by default). ``matched``: the compute-matched pretrained network, if scored."""
+    by default). ``matched``: the compute-matched pretrained network, if scored;
+    ``baselines`` False: the networks alone (no scratch, ProMP, hold or velocity rows)."""
     models = {"meta": meta, "pretrain": pretrain, "matched": matched}
     if not any(models.values()):
         raise ValueError("evaluate needs at least one of the networks: meta-learned, pretrained")
@@ -162,7 +164,7 @@ def evaluate(
         )
         if model is not None
     }
-    scratch_network = pretrain.network if pretrain is not None else None
+    scratch_network = pretrain.network if pretrain is not None and baselines else None
     horizons = settings.horizon_samples(data.rate_hz)
     if max(horizons) > data.max_horizon:
         raise ValueError(

@@ -1,0 +1,161 @@
+"""The trained networks compared over several training seeds (target ``meta_ablations``).
+
+One training run per method says nothing of how far another run of the same method would
+land: the study's intervals are over evaluation units for one trained network each. Here
+the three networks (meta-learned, pretrained, compute-matched pretrained) are trained once
+per seed of ``training_seeds`` and scored on the same evaluation set (same dataset, same
+demonstrations, same adaptation), and every comparison gets an interval over seeds and
+units both.
+
+The interval. Seeds and units are crossed, not nested: every seed's networks are scored on
+the same units. A replicate draws ``S`` seeds and ``U`` units with replacement, each set
+independently, and averages the ``S x U`` grid of per-unit scores (or of paired
+differences meta minus method, which cancel what is shared within a seed and unit); the
+interval is the replicates' percentiles (the pigeonhole bootstrap of Owen 2007, "The
+pigeonhole bootstrap", Ann. Appl. Stat. 1(2)). It is wider than the units-only interval
+exactly when the seeds disagree. Per seed the table keeps the study's own Student-t
+interval over units.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from exoadapt.evaluation.settings import ADAPTED_METHODS
+from exoadapt.evaluation.statistics import Interval, mean_interval
+
+POOLED = "all"  # the seed column's value for the rows over every seed
+FAIR_COLUMNS = (
+    "method",
+    "seed",
+    "protocol",
+    "horizon_ms",
+    "steps",
+    "seeds",
+    "units",
+    "rmse_deg",
+    "ci_low_deg",
+    "ci_high_deg",
+    "meta_minus_deg",
+    "meta_minus_low_deg",
+    "meta_minus_high_deg",
+    "interval",
+)
+T_OVER_UNITS = "student_t_over_units"
+CROSSED_BOOTSTRAP = "crossed_bootstrap_over_seeds_and_units"
+
+
+@dataclass(frozen=True)
+class BootstrapInterval:
+    mean: float
+    low: float
+    high: float
+
+
+def crossed_bootstrap(
+    grid: np.ndarray, samples: int, confidence: float, rng: np.random.Generator
+) -> BootstrapInterval:
+    """The mean of ``grid`` (seeds x units) and its percentile interval when seeds and
+    units are both resampled, independently (see the module docstring)."""
+    grid = np.asarray(grid, dtype=np.float64)
+    if grid.ndim != 2 or 0 in grid.shape:
+        raise ValueError(f"need a seeds x units grid, got shape {grid.shape}")
+    if not np.all(np.isfinite(grid)):
+        raise ValueError("the grid has non-finite values")
+    if samples < 1:
+        raise ValueError(f"bootstrap samples must be at least 1, got {samples}")
+    seeds, units = grid.shape
+    rows = rng.integers(0, seeds, size=(samples, seeds))
+    columns = rng.integers(0, units, size=(samples, units))
+    # Mean of grid[rows][:, columns] per replicate, without building the S x U copies: the
+    # row draws weight each seed's row, the column draws each unit's column.
+    row_weights = np.stack([np.bincount(r, minlength=seeds) for r in rows]) / seeds
+    column_weights = np.stack([np.bincount(c, minlength=units) for c in columns]) / units
+    replicates = np.einsum("bs,su,bu->b", row_weights, grid, column_weights)
+    tail = 50.0 * (1.0 - confidence)
+    low, high = np.percentile(replicates, [tail, 100.0 - tail])
+    return BootstrapInterval(float(grid.mean()), float(low), float(high))
+
+
+def _unit_grid(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per seed (index) and unit (columns) the mean RMSE in degrees of ``rows``."""
+    per_unit = rows.groupby(["seed", "unit"])["rmse_rad"].mean().unstack("unit")
+    return np.degrees(per_unit)
+
+
+def fair_comparison(
+    per_seed: Mapping[int, pd.DataFrame], confidence: float, samples: int, seed: int
+) -> pd.DataFrame:
+    """Every adapted method's error per training seed and over all of them, with the paired
+    difference meta minus it (``FAIR_COLUMNS``); ``per_seed``: each seed's per-trajectory
+    rows of the adapted methods (``exoadapt.evaluation.run.PER_TRAJECTORY_COLUMNS``)."""
+    if len(per_seed) < 1:
+        raise ValueError("no training seed to compare")
+    frames = []
+    for training_seed, table in per_seed.items():
+        chosen = table[table["method"].isin(ADAPTED_METHODS)]
+        if set(chosen["method"]) != set(ADAPTED_METHODS):
+            missing = sorted(set(ADAPTED_METHODS) - set(chosen["method"]))
+            raise ValueError(f"training seed {training_seed}: no rows of {missing}")
+        frames.append(chosen.assign(seed=int(training_seed)))
+    rows = pd.concat(frames, ignore_index=True)
+    rng = np.random.default_rng(seed)
+    out = []
+    for (protocol, horizon, steps), scope in rows.groupby(["protocol", "horizon_ms", "steps"]):
+        grids = {method: _unit_grid(scope[scope["method"] == method]) for method in ADAPTED_METHODS}
+        meta = grids["meta"]
+        for method, grid in grids.items():
+            if not (grid.index.equals(meta.index) and grid.columns.equals(meta.columns)):
+                raise ValueError(f"{method} and meta are not scored on the same seeds and units")
+            difference = meta - grid
+            for training_seed in grid.index:
+                error = mean_interval(grid.loc[training_seed].to_numpy(), confidence)
+                paired = mean_interval(difference.loc[training_seed].to_numpy(), confidence)
+                out.append(
+                    _row(method, training_seed, protocol, horizon, steps, 1, error, paired)
+                    | {"interval": T_OVER_UNITS}
+                )
+            error = crossed_bootstrap(grid.to_numpy(), samples, confidence, rng)
+            paired = crossed_bootstrap(difference.to_numpy(), samples, confidence, rng)
+            out.append(
+                _row(method, POOLED, protocol, horizon, steps, len(grid.index), error, paired)
+                | {"units": grid.shape[1], "interval": CROSSED_BOOTSTRAP}
+            )
+    table = pd.DataFrame(out, columns=list(FAIR_COLUMNS))
+    order = table.assign(
+        method_order=table["method"].map({m: i for i, m in enumerate(ADAPTED_METHODS)}),
+        pooled=table["seed"] == POOLED,
+        seed_number=pd.to_numeric(table["seed"], errors="coerce"),
+    ).sort_values(["protocol", "horizon_ms", "steps", "method_order", "pooled", "seed_number"])
+    return table.loc[order.index].reset_index(drop=True)
+
+
+def _row(
+    method: str,
+    training_seed: int | str,
+    protocol: str,
+    horizon: int,
+    steps: int,
+    seeds: int,
+    error: Interval | BootstrapInterval,
+    paired: Interval | BootstrapInterval,
+) -> dict[str, object]:
+    return {
+        "method": method,
+        "seed": str(training_seed),
+        "protocol": protocol,
+        "horizon_ms": int(horizon),
+        "steps": int(steps),
+        "seeds": int(seeds),
+        "units": int(getattr(error, "n", 0)),
+        "rmse_deg": error.mean,
+        "ci_low_deg": error.low,
+        "ci_high_deg": error.high,
+        "meta_minus_deg": paired.mean,
+        "meta_minus_low_deg": paired.low,
+        "meta_minus_high_deg": paired.high,
+    }

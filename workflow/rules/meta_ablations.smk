@@ -1,0 +1,163 @@
+# The fair test of meta-learning (`snakemake meta_ablations`, not in `all`: each training
+# seed is about 25 minutes more on 2 cores). The study trains each network once, with the
+# config's seed; here the meta-learned, the pretrained and the compute-matched networks are
+# trained again with each further seed of meta_ablations.training_seeds (seed + 1, ...),
+# scored on the same evaluation set with the same adaptation (exoadapt.evaluation.seeds),
+# and compared over seeds and units in results/evaluation/fair_comparison.csv. The study's
+# own networks and evaluation are its first seed.
+
+ABLATIONS = config["meta_ablations"]
+TRAINING_SEEDS = [config["seed"] + k for k in range(ABLATIONS["training_seeds"])]
+EXTRA_SEEDS = TRAINING_SEEDS[1:]
+SEED_WILDCARD = {"seed": "|".join(str(seed) for seed in EXTRA_SEEDS) or "(?!)"}
+SEED_TRAIN_ROOT = f"{TRAIN_ROOT}/seeds/{{seed}}"
+SEED_OUTPUTS = {
+    folder: {
+        name: f"{SEED_TRAIN_ROOT}/{folder}/{name}.{suffix}"
+        for name, suffix in (
+            ("model", "pt"),
+            ("metrics", "json"),
+            ("loss_curve", "png"),
+            ("config", "yaml"),
+        )
+    }
+    for folder in ("meta_training", "pretraining", "pretraining_matched")
+}
+SEED_EVALUATION = "results/evaluation/seeds/{seed}/networks.parquet"
+FAIR_COMPARISON = "results/evaluation/fair_comparison.csv"
+SEED_TRAIN_PARAMS = {
+    "seed": lambda wildcards: wildcards.seed,
+    "device": config["train"]["device"],
+    "dataset": lambda wildcards, input: Path(input.manifest).parent.as_posix(),
+    "app": TRAIN_APP,
+    "checkpoints": f"{TRAIN_ROOT}/checkpoints",
+}
+
+
+rule seed_pretrain:
+    input:
+        **META_TRAIN_INPUTS,
+    output:
+        **SEED_OUTPUTS["pretraining"],
+    wildcard_constraints:
+        **SEED_WILDCARD,
+    params:
+        **SEED_TRAIN_PARAMS,
+        experiment=config["train"]["pretrain_experiment"],
+        extra=lambda wildcards: (
+            "train.objective=pretrain tracking.experiment=pretraining "
+            f"tracking.run_name=pretraining_seed{wildcards.seed}"
+        ),
+        hydra_dir=f"{SEED_TRAIN_ROOT}/pretraining/hydra",
+    log:
+        "results/logs/train/seeds/{seed}/pretrain.log",
+    benchmark:
+        "results/benchmarks/train/seeds/{seed}/pretrain.tsv",
+    threads: 1
+    shell:
+        TRAIN_SHELL
+
+
+rule seed_meta_train:
+    input:
+        **META_TRAIN_INPUTS,
+        **(
+            {"init_model": SEED_OUTPUTS["pretraining"]["model"]}
+            if config["train"]["meta_from_pretrained"]
+            else {}
+        ),
+    output:
+        **SEED_OUTPUTS["meta_training"],
+    wildcard_constraints:
+        **SEED_WILDCARD,
+    params:
+        **SEED_TRAIN_PARAMS,
+        experiment=config["train"]["experiment"],
+        extra=lambda wildcards, input: (
+            f"{META_INIT_OVERRIDE(wildcards, input)} "
+            f"tracking.run_name=meta_training_seed{wildcards.seed}"
+        ),
+        hydra_dir=f"{SEED_TRAIN_ROOT}/meta_training/hydra",
+    log:
+        "results/logs/train/seeds/{seed}/meta_train.log",
+    benchmark:
+        "results/benchmarks/train/seeds/{seed}/meta_train.tsv",
+    threads: 1
+    shell:
+        TRAIN_SHELL
+
+
+rule seed_pretrain_matched:
+    input:
+        **META_TRAIN_INPUTS,
+        init_model=SEED_OUTPUTS["pretraining"]["model"],
+    output:
+        **SEED_OUTPUTS["pretraining_matched"],
+    wildcard_constraints:
+        **SEED_WILDCARD,
+    params:
+        **SEED_TRAIN_PARAMS,
+        experiment=config["train"]["pretrain_experiment"],
+        extra=lambda wildcards, input: " ".join(
+            [
+                *compute_matched_overrides(config["train"]["experiment"], input.init_model),
+                "tracking.experiment=pretraining",
+                f"tracking.run_name=pretraining_matched_seed{wildcards.seed}",
+            ]
+        ),
+        hydra_dir=f"{SEED_TRAIN_ROOT}/pretraining_matched/hydra",
+    log:
+        "results/logs/train/seeds/{seed}/pretrain_matched.log",
+    benchmark:
+        "results/benchmarks/train/seeds/{seed}/pretrain_matched.tsv",
+    threads: 1
+    shell:
+        TRAIN_SHELL
+
+
+rule seed_evaluate:
+    input:
+        **EVALUATION_DATA,
+        meta_model=SEED_OUTPUTS["meta_training"]["model"],
+        pretrain_model=SEED_OUTPUTS["pretraining"]["model"],
+        matched_model=SEED_OUTPUTS["pretraining_matched"]["model"],
+    output:
+        SEED_EVALUATION,
+    wildcard_constraints:
+        **SEED_WILDCARD,
+    params:
+        settings=config["evaluation"],
+        seed=config["seed"],
+    log:
+        "results/logs/evaluation/seeds/{seed}.log",
+    benchmark:
+        "results/benchmarks/evaluation/seeds/{seed}.tsv",
+    threads: 1
+    script:
+        "../scripts/seed_evaluate.py"
+
+
+rule fair_comparison:
+    input:
+        study=EVALUATION_OUTPUTS["per_trajectory"],
+        seeds=[SEED_EVALUATION.format(seed=seed) for seed in EXTRA_SEEDS],
+    output:
+        FAIR_COMPARISON,
+    params:
+        study_seed=TRAINING_SEEDS[0],
+        extra_seeds=EXTRA_SEEDS,
+        confidence=config["evaluation"]["confidence"],
+        samples=ABLATIONS["bootstrap_samples"],
+        seed=config["seed"],
+    log:
+        "results/logs/evaluation/fair_comparison.log",
+    benchmark:
+        "results/benchmarks/evaluation/fair_comparison.tsv",
+    threads: 1
+    script:
+        "../scripts/fair_comparison.py"
+
+
+rule meta_ablations:
+    input:
+        FAIR_COMPARISON,
