@@ -115,6 +115,17 @@ evaluation:
 meta_ablations:
   training_seeds: 3
   bootstrap_samples: 10000
+  # Each ablation: the meta-learned network trained with these overrides of the
+  # meta-training experiment, once per training seed, scored the same way and compared
+  # with the default network of its seed (results/evaluation/ablations.csv). One that
+  # changes the network (model.*) is meta-trained from its own pretraining.
+  ablations:
+    first_order: [maml.first_order=true]              # no second-order terms
+    encoder_only: ["maml.adapted=[encoder]"]          # adapt the task encoder alone: only z moves
+    no_task_encoder: [model.latent_dim=0]             # no z: weights alone carry the task
+    angle_output: [model.output=angle]                # the paper's network, not the residual
+    inner_steps_1: [maml.inner_steps=1]
+    inner_steps_10: [maml.inner_steps=10]
 
 # Per-subject sessions (results/subjects/{subject}/{task}/, exoadapt.subjects): for each
 # evaluation subject, task and arm used, an unpowered demonstration, adaptation of the

@@ -643,7 +643,8 @@ def test_a_training_seeds_networks_are_scored_as_the_studys_are(evaluation_input
     )
     run_evaluation(whole, TINY, seed=7, dpi=60)
     out = tmp_path / "networks.parquet"
-    rows = run_network_evaluation(NetworkFiles(root, meta, pretrain, matched, out), TINY, seed=7)
+    files = NetworkFiles(root, meta, out, pretrain_model=pretrain, matched_model=matched)
+    rows = run_network_evaluation(files, TINY, seed=7)
     assert set(rows["method"]) == {"meta", "pretrain_finetune", "pretrain_matched_finetune"}
     study = pd.read_csv(whole.per_trajectory)
     study = study[study["method"].isin(set(rows["method"]))].reset_index(drop=True)
@@ -652,3 +653,23 @@ def test_a_training_seeds_networks_are_scored_as_the_studys_are(evaluation_input
     np.testing.assert_allclose(written["rmse_rad"], study["rmse_rad"], rtol=1e-8)
     keys = ["trajectory", "method", "steps", "horizon_ms"]
     pd.testing.assert_frame_equal(written[keys], study[keys])
+
+
+@pytest.mark.parametrize(
+    ("network", "maml"),
+    [
+        (replace(SMALL, latent_dim=0), SMALL_MAML),  # no task encoder
+        # Only the encoder adapts (an angle network: an untrained residual one's last
+        # layer is zero, so z would not reach the forecast yet).
+        (replace(SMALL, output="angle"), replace(SMALL_MAML, adapted=("encoder",))),
+        (replace(SMALL, output="angle"), replace(SMALL_MAML, first_order=True)),
+    ],
+)
+def test_every_ablated_network_is_scored_the_same_way(evaluation_inputs, tmp_path, network, maml):
+    root, *_ = evaluation_inputs
+    model = tmp_path / "ablated.pt"
+    write_model_file(model, ModelFile.of(MAML(network, maml, seed=4)))
+    rows = run_network_evaluation(NetworkFiles(root, model, tmp_path / "a.parquet"), TINY, seed=7)
+    assert set(rows["method"]) == {"meta"} and np.isfinite(rows["rmse_rad"]).all()
+    zero, adapted = (rows[rows["steps"] == s]["rmse_rad"].to_numpy() for s in (0, 2))
+    assert not np.array_equal(zero, adapted)  # the adaptation steps change the forecasts

@@ -8,15 +8,18 @@ import pytest
 
 from exoadapt.errors import InputError
 from exoadapt.evaluation.pipeline import run_fair_comparison
+from exoadapt.evaluation.report import plot_meta_ablations
 from exoadapt.evaluation.run import PER_TRAJECTORY_COLUMNS
 from exoadapt.evaluation.seeds import (
     CROSSED_BOOTSTRAP,
+    DEFAULT,
     POOLED,
     T_OVER_UNITS,
+    ablation_comparison,
     crossed_bootstrap,
     fair_comparison,
 )
-from exoadapt.evaluation.settings import ADAPTED_METHODS
+from exoadapt.evaluation.settings import ADAPTED_METHODS, EvaluationSettings
 from exoadapt.evaluation.statistics import mean_interval
 
 
@@ -123,3 +126,43 @@ def test_the_rule_reads_the_study_table_and_the_seeds_tables(tmp_path):
     with pytest.raises(InputError, match=r"broken\.csv.*no column"):
         run_fair_comparison(study, 1, {2: broken}, tmp_path / "x.csv", 0.95, 200, seed=5)
     assert not (tmp_path / "x.csv").exists()
+
+
+def meta_rows(offset: float) -> pd.DataFrame:
+    table = per_trajectory(offset, 0.001)
+    return table[table["method"] == "meta"]
+
+
+def test_each_ablation_is_compared_with_the_default_network_of_its_seed():
+    default = {1: per_trajectory(0.0, 0.001), 2: per_trajectory(0.0005, 0.001)}
+    # worse by 0.002 rad in seed 1, by 0.004 in seed 2: 0.003 on average
+    ablated = {"first_order": {1: meta_rows(0.002), 2: meta_rows(0.0045)}}
+    table = ablation_comparison(default, ablated, 0.95, 500, seed=1)
+    assert set(table["ablation"]) == {DEFAULT, "first_order"}
+    assert len(table) == 2 * 2 * 3  # steps x (default, ablation) x (2 seeds + pooled)
+    mine = table[(table["ablation"] == "first_order") & (table["steps"] == 5)]
+    by_seed = dict(zip(mine["seed"], mine["minus_default_deg"], strict=True))
+    assert by_seed["1"] == pytest.approx(np.degrees(0.002))
+    assert by_seed["2"] == pytest.approx(np.degrees(0.004))
+    assert by_seed[POOLED] == pytest.approx(np.degrees(0.003))
+    pooled = mine[mine["seed"] == POOLED].iloc[0]
+    assert pooled["minus_default_low_deg"] < by_seed[POOLED] < pooled["minus_default_high_deg"]
+    assert table.loc[table["ablation"] == DEFAULT, "minus_default_deg"].eq(0).all()
+    with pytest.raises(ValueError, match=r"ablation first_order: trained with seeds \[1\]"):
+        ablation_comparison(default, {"first_order": {1: meta_rows(0.0)}}, 0.95, 100, seed=1)
+
+
+def test_the_figure_shows_every_network_against_meta_learning(tmp_path):
+    tables = {1: per_trajectory(0.0, 0.001), 2: per_trajectory(0.0005, 0.002)}
+    fair = fair_comparison(tables, 0.95, 200, seed=0)
+    ablations = ablation_comparison(
+        tables, {"inner_steps_1": {1: meta_rows(0.001), 2: meta_rows(0.001)}}, 0.95, 200, seed=0
+    )
+    settings = EvaluationSettings(headline_protocol="unseen_task_unseen_user")
+    out = tmp_path / "meta_ablations.png"
+    plot_meta_ablations(fair, ablations, settings, out, dpi=60)
+    assert out.stat().st_size > 0
+    with pytest.raises(ValueError, match="nothing to plot"):
+        plot_meta_ablations(
+            fair.iloc[0:0], ablations.iloc[0:0], settings, tmp_path / "x.png", dpi=60
+        )

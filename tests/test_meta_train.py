@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+import yaml
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 
@@ -295,6 +296,32 @@ def test_the_compute_matched_baseline_trains_on_for_meta_trainings_steps(dataset
         run_job(tiny_config(dataset, tmp_path / name, f"train.seed={seed}"))
     model = lambda name: (tmp_path / name / "model.pt").read_bytes()  # noqa: E731
     assert model("m1") == model("m1again") and model("m1") != model("m2")
+
+
+def test_every_configured_ablation_trains_on_a_tiny_configuration(dataset, tmp_path):
+    """Each entry of meta_ablations.ablations (config.yaml) is overrides the app takes; one
+    that changes the network gets its own pretraining with them, as rule
+    ablation_meta_train gives it."""
+    ablations = yaml.safe_load((CONFIG_DIR / "config.yaml").read_text())["meta_ablations"][
+        "ablations"
+    ]
+    assert {"first_order", "encoder_only", "no_task_encoder", "angle_output"} <= set(ablations)
+    run_job(tiny_config(dataset, tmp_path / "pre", PRETRAIN))
+    for name, overrides in ablations.items():
+        start = tmp_path / "pre" / "model.pt"
+        if any(o.startswith("model.") for o in overrides):
+            run_job(tiny_config(dataset, tmp_path / f"{name}_pre", PRETRAIN, *overrides))
+            start = tmp_path / f"{name}_pre" / "model.pt"
+        out = tmp_path / name
+        run_job(tiny_config(dataset, out, *overrides, f"train.init_model={start}"))
+        trained = read_model_file(out / "model.pt")
+        assert trained.metadata["steps"] == experiment_steps("tiny"), name
+        final = json.loads((out / "metrics.json").read_text())["final"]
+        assert np.isfinite(final["val_query_loss"]), name
+        app = typed(tiny_config(dataset, out, *overrides))
+        assert (trained.network_config, trained.maml_config) == (app.model, app.maml), name
+    no_encoder = read_model_file(tmp_path / "no_task_encoder" / "model.pt").network_state
+    assert not any(key.startswith("encoder.") for key in no_encoder)
 
 
 def test_pretraining_lowers_the_loss_on_a_tiny_dataset(dataset, tmp_path):

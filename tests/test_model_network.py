@@ -231,3 +231,21 @@ def test_state_dict_round_trip_loads_with_weights_only(tmp_path):
     assert torch.equal(
         restored(x, support_x, support_y).prediction, net(x, support_x, support_y).prediction
     )
+
+
+def test_without_a_task_encoder_z_is_empty_and_the_weights_carry_the_task():
+    """``latent_dim=0`` (the no_task_encoder ablation): no encoder layers, an empty z, no
+    KL, and the predictor's gradients as before."""
+    config = NetworkConfig(latent_dim=0)
+    net = TaskNetwork(config, torch.Generator().manual_seed(0))
+    assert parameter_count(net.encoder) == 0
+    assert parameter_count(net) == 46_649 - 23_488 - 64 * 128  # and join_z's z block
+    x, support_x = torch.randn(6, config.window, 2), torch.randn(4, config.window, 2)
+    output = net(x, support_x, torch.randn(4), noise=torch.randn(0))
+    assert output.mean.shape == (0,) and output.prediction.shape == (6,)
+    loss = task_loss(output, torch.randn(6), config.beta, config.error_scale)
+    assert loss.kl.item() == 0.0
+    loss.total.backward()
+    assert all(p.grad is not None for p in net.predictor.parameters() if p.numel())
+    with pytest.raises(ValueError, match="latent_dim must be at least 0"):
+        NetworkConfig(latent_dim=-1)

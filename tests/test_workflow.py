@@ -176,11 +176,35 @@ def test_meta_ablations_trains_the_networks_again_with_each_further_seed(tmp_pat
     assert "results/train/seeds/20251/pretraining/model.pt" in meta.inputs
     (comparison,) = [job for job in jobs if job.rule == "fair_comparison"]
     assert "results/evaluation/per_trajectory.csv" in comparison.inputs  # the study's seed
-    assert not any(job.rule.startswith("seed_") for job in dry_run(["all"], workdir=tmp_path))
+    planned_by_all = {job.rule for job in dry_run(["all"], workdir=tmp_path)}
+    assert not any(rule.startswith(("seed_", "ablation")) for rule in planned_by_all)
+    # Six ablations of the meta-learned network, each once per seed; the two that change
+    # the network pretrain their own, the others start from the seed's pretrained one.
+    trained = [job for job in jobs if job.rule == "ablation_meta_train"]
+    assert len(trained) == 6 * 3
+    assert len([job for job in jobs if job.rule == "ablation_pretrain"]) == 2 * 3
+    assert len([job for job in jobs if job.rule == "ablation_evaluate"]) == 6 * 3
+
+    def start(name, seed):
+        (job,) = [j for j in trained if f"/ablations/{name}/{seed}/" in j.outputs[0]]
+        return {path for path in job.inputs if path.endswith("model.pt")}
+
+    assert start("first_order", 20250) == {"results/train/pretraining/model.pt"}
+    assert start("first_order", 20252) == {"results/train/seeds/20252/pretraining/model.pt"}
+    assert start("angle_output", 20251) == {
+        "results/train/ablations/angle_output/20251/pretraining/model.pt"
+    }
+    (table,) = [job for job in jobs if job.rule == "ablations"]
+    assert "results/evaluation/seeds/20251/networks.parquet" in table.inputs
+    assert "results/evaluation/per_trajectory.csv" in table.inputs
+    assert {"results/figures/meta_ablations.png", "results/evaluation/ablations.csv"} <= {
+        path for job in jobs for path in job.outputs
+    }
     one = dry_run(
         ["meta_ablations"], config={"meta_ablations": {"training_seeds": 1}}, workdir=tmp_path
     )
     assert not any(job.rule.startswith("seed_") for job in one)
+    assert len([job for job in one if job.rule == "ablation_meta_train"]) == 6
 
 
 def test_the_sweep_driver_stays_local_when_its_trials_are_slurm_jobs(tmp_path):

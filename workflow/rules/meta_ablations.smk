@@ -6,6 +6,8 @@
 # and compared over seeds and units in results/evaluation/fair_comparison.csv. The study's
 # own networks and evaluation are its first seed.
 
+import shlex
+
 ABLATIONS = config["meta_ablations"]
 TRAINING_SEEDS = [config["seed"] + k for k in range(ABLATIONS["training_seeds"])]
 EXTRA_SEEDS = TRAINING_SEEDS[1:]
@@ -158,6 +160,185 @@ rule fair_comparison:
         "../scripts/fair_comparison.py"
 
 
+# The ablations (meta_ablations.ablations): the meta-learned network trained with each
+# entry's overrides of the meta-training experiment, once per training seed, and scored
+# the same way; one that changes the network (a model.* override) is meta-trained from
+# its own pretraining with the same overrides, the others from that seed's pretrained
+# network, as the study's is. results/evaluation/ablations.csv compares each with the
+# default network of the same seed.
+ABLATION_OVERRIDES = ABLATIONS["ablations"]
+OWN_PRETRAINING = [
+    name
+    for name, overrides in ABLATION_OVERRIDES.items()
+    if any(o.startswith("model.") for o in overrides)
+]
+ABLATION_WILDCARDS = {
+    "ablation": "|".join(ABLATION_OVERRIDES) or "(?!)",
+    "seed": "|".join(str(seed) for seed in TRAINING_SEEDS),
+}
+ABLATION_ROOT = f"{TRAIN_ROOT}/ablations/{{ablation}}/{{seed}}"
+ABLATION_OUTPUTS = {
+    folder: {
+        name: f"{ABLATION_ROOT}/{folder}/{name}.{suffix}"
+        for name, suffix in (
+            ("model", "pt"),
+            ("metrics", "json"),
+            ("loss_curve", "png"),
+            ("config", "yaml"),
+        )
+    }
+    for folder in ("meta_training", "pretraining")
+}
+ABLATION_EVALUATION = "results/evaluation/ablations/{ablation}/{seed}.parquet"
+ABLATION_TABLE_FILE = "results/evaluation/ablations.csv"
+META_ABLATIONS_FIGURE = {
+    "pdf": "results/figures/meta_ablations.pdf",
+    "png": "results/figures/meta_ablations.png",
+}
+QUOTED_OVERRIDES = lambda name: " ".join(shlex.quote(o) for o in ABLATION_OVERRIDES[name])
+
+
+# A training seed's model of a TRAIN_OUTPUTS folder (the study's own for its seed); an
+# ablation's starting weights; the table holding a seed's default networks' rows.
+SEED_TRAINED = lambda seed, folder: (
+    TRAIN_OUTPUTS[folder]["model"]
+    if int(seed) == TRAINING_SEEDS[0]
+    else SEED_OUTPUTS[folder]["model"].format(seed=seed)
+)
+ABLATION_START = lambda wildcards: (
+    {}
+    if not config["train"]["meta_from_pretrained"]
+    else {
+        "init_model": (
+            ABLATION_OUTPUTS["pretraining"]["model"].format(**wildcards)
+            if wildcards.ablation in OWN_PRETRAINING
+            else SEED_TRAINED(wildcards.seed, "pretraining")
+        )
+    }
+)
+DEFAULT_EVALUATION = lambda seed: (
+    EVALUATION_OUTPUTS["per_trajectory"]
+    if int(seed) == TRAINING_SEEDS[0]
+    else SEED_EVALUATION.format(seed=seed)
+)
+
+
+rule ablation_pretrain:
+    input:
+        **META_TRAIN_INPUTS,
+    output:
+        **ABLATION_OUTPUTS["pretraining"],
+    wildcard_constraints:
+        ablation="|".join(OWN_PRETRAINING) or "(?!)",
+        seed=ABLATION_WILDCARDS["seed"],
+    params:
+        **SEED_TRAIN_PARAMS,
+        experiment=config["train"]["pretrain_experiment"],
+        extra=lambda wildcards: (
+            f"{QUOTED_OVERRIDES(wildcards.ablation)} train.objective=pretrain "
+            "tracking.experiment=pretraining "
+            f"tracking.run_name=pretraining_{wildcards.ablation}_seed{wildcards.seed}"
+        ),
+        hydra_dir=f"{ABLATION_ROOT}/pretraining/hydra",
+    log:
+        "results/logs/train/ablations/{ablation}/{seed}/pretrain.log",
+    benchmark:
+        "results/benchmarks/train/ablations/{ablation}/{seed}/pretrain.tsv",
+    threads: 1
+    shell:
+        TRAIN_SHELL
+
+
+rule ablation_meta_train:
+    input:
+        unpack(ABLATION_START),
+        **META_TRAIN_INPUTS,
+    output:
+        **ABLATION_OUTPUTS["meta_training"],
+    wildcard_constraints:
+        **ABLATION_WILDCARDS,
+    params:
+        **SEED_TRAIN_PARAMS,
+        experiment=config["train"]["experiment"],
+        extra=lambda wildcards, input: (
+            f"{QUOTED_OVERRIDES(wildcards.ablation)} {META_INIT_OVERRIDE(wildcards, input)} "
+            f"tracking.run_name=meta_training_{wildcards.ablation}_seed{wildcards.seed}"
+        ),
+        hydra_dir=f"{ABLATION_ROOT}/meta_training/hydra",
+    log:
+        "results/logs/train/ablations/{ablation}/{seed}/meta_train.log",
+    benchmark:
+        "results/benchmarks/train/ablations/{ablation}/{seed}/meta_train.tsv",
+    threads: 1
+    shell:
+        TRAIN_SHELL
+
+
+rule ablation_evaluate:
+    input:
+        **EVALUATION_DATA,
+        meta_model=ABLATION_OUTPUTS["meta_training"]["model"],
+    output:
+        ABLATION_EVALUATION,
+    wildcard_constraints:
+        **ABLATION_WILDCARDS,
+    params:
+        settings=config["evaluation"],
+        seed=config["seed"],
+    log:
+        "results/logs/evaluation/ablations/{ablation}/{seed}.log",
+    benchmark:
+        "results/benchmarks/evaluation/ablations/{ablation}/{seed}.tsv",
+    threads: 1
+    script:
+        "../scripts/ablation_evaluate.py"
+
+
+rule ablations:
+    input:
+        default=[DEFAULT_EVALUATION(seed) for seed in TRAINING_SEEDS],
+        ablated=[
+            ABLATION_EVALUATION.format(ablation=name, seed=seed)
+            for name in ABLATION_OVERRIDES
+            for seed in TRAINING_SEEDS
+        ],
+    output:
+        ABLATION_TABLE_FILE,
+    params:
+        seeds=TRAINING_SEEDS,
+        ablations=list(ABLATION_OVERRIDES),
+        confidence=config["evaluation"]["confidence"],
+        samples=ABLATIONS["bootstrap_samples"],
+        seed=config["seed"],
+    log:
+        "results/logs/evaluation/ablations.log",
+    benchmark:
+        "results/benchmarks/evaluation/ablations.tsv",
+    threads: 1
+    script:
+        "../scripts/ablations.py"
+
+
+rule fig_meta_ablations:
+    input:
+        fair=FAIR_COMPARISON,
+        ablations=ABLATION_TABLE_FILE,
+    output:
+        **META_ABLATIONS_FIGURE,
+    params:
+        settings=config["evaluation"],
+        dpi=config["figures"]["dpi"],
+    log:
+        "results/logs/evaluation/fig_meta_ablations.log",
+    benchmark:
+        "results/benchmarks/evaluation/fig_meta_ablations.tsv",
+    threads: 1
+    script:
+        "../scripts/fig_meta_ablations.py"
+
+
 rule meta_ablations:
     input:
         FAIR_COMPARISON,
+        ABLATION_TABLE_FILE,
+        *META_ABLATIONS_FIGURE.values(),

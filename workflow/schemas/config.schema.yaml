@@ -424,6 +424,15 @@ properties:
     properties:
       training_seeds: { type: integer, minimum: 1, default: 3 }
       bootstrap_samples: { type: integer, minimum: 100, default: 10000 }
+      ablations:
+        type: object
+        default: {}
+        description: name -> the meta-training experiment's overrides that make it
+        propertyNames: { pattern: "^[A-Za-z0-9_-]+$" }
+        additionalProperties:
+          type: array
+          minItems: 1
+          items: { type: string, pattern: "^[A-Za-z0-9_.]+=[^\\s]+$" }
   twin_effects:
     type: object
     additionalProperties: false

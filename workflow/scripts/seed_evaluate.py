@@ -11,9 +11,9 @@ def main(smk, log):
     files = NetworkFiles(
         dataset_dir=Path(smk.input.manifest).parent,
         meta_model=Path(smk.input.meta_model),
+        out=Path(smk.output[0]),
         pretrain_model=Path(smk.input.pretrain_model),
         matched_model=Path(smk.input.matched_model),
-        out=Path(smk.output[0]),
         recordings=recording_files(smk.input.real_motion, smk.input.real_tables),
     )
     settings = EvaluationSettings.from_config(smk.params.settings)

@@ -36,7 +36,7 @@ from exoadapt.evaluation.forecast import NetworkModel
 from exoadapt.evaluation.recordings import RealTrajectories, manifest_settings, real_trajectories
 from exoadapt.evaluation.report import headline, headline_lines, plot_evaluation, summarise
 from exoadapt.evaluation.run import PER_TRAJECTORY_COLUMNS, evaluate, sorted_table
-from exoadapt.evaluation.seeds import fair_comparison
+from exoadapt.evaluation.seeds import ablation_comparison, fair_comparison
 from exoadapt.evaluation.settings import REAL_PROTOCOL, EvaluationSettings
 from exoadapt.io import atomic_path, atomic_write_json, atomic_write_with
 from exoadapt.meta.checkpoint import read_model_file
@@ -208,14 +208,14 @@ def run_baseline_evaluation(
 
 @dataclass(frozen=True)
 class NetworkFiles:
-    """Rule seed_evaluate's inputs and its one output: one training seed's three networks,
-    scored as the study's are, without the untrained baselines."""
+    """Rule seed_evaluate's and ablation_evaluate's inputs and their one output: trained
+    networks scored as the study's are, without the untrained baselines."""
 
     dataset_dir: Path
     meta_model: Path
-    pretrain_model: Path
-    matched_model: Path
-    out: Path  # parquet: the per-trajectory rows of the three adapted methods
+    out: Path  # parquet: the per-trajectory rows of the networks given
+    pretrain_model: Path | None = None
+    matched_model: Path | None = None
     recordings: tuple[ClipFiles, ...] = ()
 
 
@@ -223,24 +223,34 @@ def run_network_evaluation(
     files: NetworkFiles, settings: EvaluationSettings, seed: int, threads: int = 1
 ) -> pd.DataFrame:
     torch.set_num_threads(threads)
-    models = tuple(
-        read_model_file(path)
-        for path in (files.meta_model, files.pretrain_model, files.matched_model)
+    paths = {
+        name: path
+        for name, path in (
+            ("meta", files.meta_model),
+            ("pretrain", files.pretrain_model),
+            ("matched", files.matched_model),
+        )
+        if path is not None
+    }
+    model_files = {name: read_model_file(path) for name, path in paths.items()}
+    inputs = _read_inputs(
+        files.dataset_dir, files.recordings, settings, tuple(model_files.values())
     )
-    inputs = _read_inputs(files.dataset_dir, files.recordings, settings, models)
-    meta, pretrain, matched = (NetworkModel.of(m, inputs.velocity) for m in models)
-    rows = evaluate(inputs.data, meta, pretrain, settings, seed, matched=matched, baselines=False)
+    models = {name: NetworkModel.of(m, inputs.velocity) for name, m in model_files.items()}
+    rows = evaluate(
+        inputs.data,
+        models["meta"],
+        models.get("pretrain"),
+        settings,
+        seed,
+        matched=models.get("matched"),
+        baselines=False,
+    )
     provenance = {
         "dataset_manifest_sha256": sha256_of(inputs.manifest_path),
-        **{
-            f"{name}_model_sha256": sha256_of(path)
-            for name, path in (
-                ("meta", files.meta_model),
-                ("pretrain", files.pretrain_model),
-                ("matched", files.matched_model),
-            )
-        },
-        "model_metadata": [dict(m.metadata) for m in models],  # seeds, steps, objectives
+        **{f"{name}_model_sha256": sha256_of(path) for name, path in paths.items()},
+        # Each network's seed, steps, objective and starting weights.
+        "model_metadata": {name: dict(m.metadata) for name, m in model_files.items()},
         "settings": asdict(settings),
         "seed": seed,
     }
@@ -269,6 +279,34 @@ def run_fair_comparison(
             raise ValueError(f"training seed {training_seed} given twice")
         per_seed[training_seed] = _read_table(path)
     table = fair_comparison(per_seed, confidence, samples, seed)
+    with atomic_path(out) as temporary:
+        table.to_csv(temporary, index=False, float_format="%.6g")
+    return table
+
+
+def run_ablation_comparison(
+    default: Mapping[int, Path],
+    ablated: Mapping[str, Mapping[int, Path]],
+    out: Path,
+    confidence: float,
+    samples: int,
+    seed: int,
+) -> pd.DataFrame:
+    """Rule ablations: each ablated meta-learned network against the default one of the
+    same seed (``exoadapt.evaluation.seeds.ablation_comparison``), to ``out`` (CSV);
+    ``default``: per training seed the table holding its default network's rows (the
+    study's per-trajectory CSV for the study's seed, rule seed_evaluate's for the others),
+    ``ablated``: per ablation and seed rule ablation_evaluate's."""
+    table = ablation_comparison(
+        {s: _read_table(path) for s, path in default.items()},
+        {
+            name: {s: _read_table(path) for s, path in per_seed.items()}
+            for name, per_seed in ablated.items()
+        },
+        confidence,
+        samples,
+        seed,
+    )
     with atomic_path(out) as temporary:
         table.to_csv(temporary, index=False, float_format="%.6g")
     return table

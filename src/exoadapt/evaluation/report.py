@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from exoadapt.evaluation.seeds import DEFAULT, POOLED
 from exoadapt.evaluation.settings import (
     ADAPTED_METHODS,
     METHODS,
@@ -227,6 +228,74 @@ def plot_evaluation(
     axes[0, -1].legend(fontsize=7, loc="upper right")
     level = round(100 * settings.confidence)
     figure.suptitle(f"Elbow-angle forecast error, means over units with {level} % CIs", fontsize=10)
+    figure.tight_layout()
+    figure.savefig(path, dpi=dpi, format=image_format)
+    plt.close(figure)
+
+
+def plot_meta_ablations(
+    fair: pd.DataFrame,
+    ablations: pd.DataFrame,
+    settings: EvaluationSettings,
+    path: str | Path,
+    dpi: int,
+    image_format: str = "png",
+) -> None:
+    """Target meta_ablations' figure: at the headline's horizon and steps, per protocol,
+    every other network's error minus the default meta-learned network's of the same
+    training seed (right of zero: worse than meta-learning), over all seeds with its
+    interval (a bar) and per seed (dots). ``fair`` and ``ablations``: the tables of
+    ``exoadapt.evaluation.seeds``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    def at_headline(table: pd.DataFrame) -> pd.DataFrame:
+        return table[
+            (table["horizon_ms"] == settings.headline_horizon_ms)
+            & (table["steps"] == settings.headline_steps)
+        ]
+
+    # One layout for both tables: (label, protocol, seed, difference, low, high).
+    rows = []
+    for r in at_headline(fair[fair["method"] != "meta"]).itertuples(index=False):
+        # The fair table holds meta minus the method: turn it round.
+        low, high = -r.meta_minus_high_deg, -r.meta_minus_low_deg
+        rows.append((LABELS[r.method], r.protocol, r.seed, -r.meta_minus_deg, low, high))
+    for r in at_headline(ablations[ablations["ablation"] != DEFAULT]).itertuples(index=False):
+        label = f"ablation: {r.ablation.replace('_', ' ')}"
+        low, high = r.minus_default_low_deg, r.minus_default_high_deg
+        rows.append((label, r.protocol, r.seed, r.minus_default_deg, low, high))
+    points = pd.DataFrame(rows, columns=["label", "protocol", "seed", "d", "low", "high"])
+    if points.empty:
+        raise ValueError("nothing to plot at the headline's horizon and steps")
+    protocols = [p for p in SCORED_PROTOCOLS if p in set(points["protocol"])]
+    labels = list(dict.fromkeys(points["label"]))
+    size = (3.6 * len(protocols), 0.45 * len(labels) + 1.6)
+    figure, axes = plt.subplots(1, len(protocols), figsize=size, sharey=True, squeeze=False)
+    for axis, protocol in zip(axes[0], protocols, strict=True):
+        mine = points[points["protocol"] == protocol]
+        for y, label in enumerate(labels):
+            of = mine[mine["label"] == label]
+            pooled = of[of["seed"] == POOLED]
+            if not pooled.empty:
+                p = pooled.iloc[0]
+                axis.plot([p.low, p.high], [y, y], color="0.2", lw=2.5, solid_capstyle="butt")
+                axis.plot(p.d, y, "o", color="0.2", ms=5)
+            seeds = of[of["seed"] != POOLED]
+            axis.plot(seeds["d"], [y] * len(seeds), "|", color="tab:blue", ms=9, mew=1.2)
+        axis.axvline(0.0, color="0.5", lw=0.8, ls="--")
+        axis.set_title(protocol.replace("_", " "), fontsize=9)
+        axis.set_xlabel("minus the meta-learned network (deg)")
+    axes[0, 0].set_yticks(range(len(labels)), labels, fontsize=8)
+    axes[0, 0].invert_yaxis()
+    level = round(100 * settings.confidence)
+    figure.suptitle(
+        f"RMSE at {settings.headline_horizon_ms} ms after {settings.headline_steps} steps: "
+        f"over seeds and units with {level} % intervals (bars), each seed (ticks)",
+        fontsize=9,
+    )
     figure.tight_layout()
     figure.savefig(path, dpi=dpi, format=image_format)
     plt.close(figure)

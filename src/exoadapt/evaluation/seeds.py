@@ -159,3 +159,117 @@ def _row(
         "meta_minus_low_deg": paired.low,
         "meta_minus_high_deg": paired.high,
     }
+
+
+DEFAULT = "default"  # the ablation column's value for the study's own meta-learned network
+ABLATION_COLUMNS = (
+    "ablation",
+    "seed",
+    "protocol",
+    "horizon_ms",
+    "steps",
+    "seeds",
+    "units",
+    "rmse_deg",
+    "ci_low_deg",
+    "ci_high_deg",
+    "minus_default_deg",
+    "minus_default_low_deg",
+    "minus_default_high_deg",
+    "interval",
+)
+
+
+def _meta_rows(per_seed: Mapping[int, pd.DataFrame], what: str) -> pd.DataFrame:
+    frames = []
+    for training_seed, table in per_seed.items():
+        chosen = table[table["method"] == "meta"]
+        if chosen.empty:
+            raise ValueError(f"{what}, training seed {training_seed}: no meta-learned rows")
+        frames.append(chosen.assign(seed=int(training_seed)))
+    return pd.concat(frames, ignore_index=True)
+
+
+def ablation_comparison(
+    default: Mapping[int, pd.DataFrame],
+    ablated: Mapping[str, Mapping[int, pd.DataFrame]],
+    confidence: float,
+    samples: int,
+    seed: int,
+) -> pd.DataFrame:
+    """Each ablated meta-learned network against the default one of the same training
+    seed (``ABLATION_COLUMNS``: per seed, and over seeds and units as in
+    ``fair_comparison``); ``default`` and each of ``ablated``: per training seed the
+    per-trajectory rows with the (ablated) network as method ``meta``."""
+    networks = {DEFAULT: _meta_rows(default, DEFAULT)}
+    for name, per_seed in ablated.items():
+        if set(per_seed) != set(default):
+            raise ValueError(
+                f"ablation {name}: trained with seeds {sorted(per_seed)}, the default with "
+                f"{sorted(default)}"
+            )
+        networks[name] = _meta_rows(per_seed, f"ablation {name}")
+    rng = np.random.default_rng(seed)
+    out = []
+    keys = ["protocol", "horizon_ms", "steps"]
+    grouped = {name: dict(tuple(rows.groupby(keys))) for name, rows in networks.items()}
+    for key, base_rows in grouped[DEFAULT].items():
+        base = _unit_grid(base_rows)
+        for name in networks:
+            if key not in grouped[name]:
+                where = dict(zip(keys, key, strict=True))
+                raise ValueError(f"ablation {name}: not scored at {where}")
+            grid = _unit_grid(grouped[name][key])
+            if not (grid.index.equals(base.index) and grid.columns.equals(base.columns)):
+                raise ValueError(f"ablation {name}: not scored on the default's units")
+            difference = grid - base
+            for training_seed in grid.index:
+                error = mean_interval(grid.loc[training_seed].to_numpy(), confidence)
+                paired = mean_interval(difference.loc[training_seed].to_numpy(), confidence)
+                out.append(
+                    _ablation_row(name, training_seed, key, 1, error.n, error, paired)
+                    | {"interval": T_OVER_UNITS}
+                )
+            error_all = crossed_bootstrap(grid.to_numpy(), samples, confidence, rng)
+            paired_all = crossed_bootstrap(difference.to_numpy(), samples, confidence, rng)
+            out.append(
+                _ablation_row(
+                    name, POOLED, key, len(grid.index), grid.shape[1], error_all, paired_all
+                )
+                | {"interval": CROSSED_BOOTSTRAP}
+            )
+    table = pd.DataFrame(out, columns=list(ABLATION_COLUMNS))
+    names = list(networks)
+    order = table.assign(
+        ablation_order=table["ablation"].map({n: i for i, n in enumerate(names)}),
+        pooled=table["seed"] == POOLED,
+        seed_number=pd.to_numeric(table["seed"], errors="coerce"),
+    ).sort_values(["protocol", "horizon_ms", "steps", "ablation_order", "pooled", "seed_number"])
+    return table.loc[order.index].reset_index(drop=True)
+
+
+def _ablation_row(
+    name: str,
+    training_seed: int | str,
+    key: tuple[str, int, int],
+    seeds: int,
+    units: int,
+    error: Interval | BootstrapInterval,
+    paired: Interval | BootstrapInterval,
+) -> dict[str, object]:
+    protocol, horizon, steps = key
+    return {
+        "ablation": name,
+        "seed": str(training_seed),
+        "protocol": protocol,
+        "horizon_ms": int(horizon),
+        "steps": int(steps),
+        "seeds": int(seeds),
+        "units": int(units),
+        "rmse_deg": error.mean,
+        "ci_low_deg": error.low,
+        "ci_high_deg": error.high,
+        "minus_default_deg": paired.mean,
+        "minus_default_low_deg": paired.low,
+        "minus_default_high_deg": paired.high,
+    }

@@ -61,6 +61,7 @@ over 16 tasks about 0.13 s on one CPU thread (``benchmarks/bench_maml.py``).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from itertools import pairwise
 from typing import NamedTuple
@@ -81,7 +82,7 @@ class NetworkConfig:
 
     window: int = 20  # samples per input window (dT + 1): 200 ms at 100 Hz
     horizon: int = 1  # the target lies this many samples after the window (paper: 1)
-    latent_dim: int = 128  # z, as in the paper
+    latent_dim: int = 128  # z, as in the paper; 0: no task encoder (an ablation)
     conv_channels: int = 8
     kernel_size: int = 5
     dilations: tuple[int, int] = (1, 4)  # the two convolutions
@@ -97,13 +98,14 @@ class NetworkConfig:
         sizes = {
             "window": self.window,
             "horizon": self.horizon,
-            "latent_dim": self.latent_dim,
             "conv_channels": self.conv_channels,
             "kernel_size": self.kernel_size,
         }
         for name, value in sizes.items():
             if value < 1:
                 raise ValueError(f"network.{name} must be at least 1, got {value}")
+        if self.latent_dim < 0:
+            raise ValueError(f"network.latent_dim must be at least 0, got {self.latent_dim}")
         if len(self.dilations) != 2 or min(self.dilations) < 1:
             raise ValueError(f"network.dilations must be two values >= 1, got {self.dilations}")
         if not self.encoder_hidden:
@@ -159,10 +161,15 @@ def _mlp(sizes: list[int]) -> nn.Sequential:
 
 
 class TaskEncoder(nn.Module):
-    """Support set -> (mean, logvar) of q(z | support)."""
+    """Support set -> (mean, logvar) of q(z | support). With ``latent_dim`` 0 there is no
+    encoder (no layers, an empty z): the ablation of a network that reads no support set
+    and adapts by its weights alone."""
 
     def __init__(self, config: NetworkConfig) -> None:
         super().__init__()
+        self.latent_dim = config.latent_dim
+        if not self.latent_dim:
+            return
         example = FEATURES * config.window + 1  # a window and its target
         self.example = _mlp([example, *config.encoder_hidden])
         self.head = nn.Linear(config.encoder_hidden[-1], 2 * config.latent_dim)
@@ -170,6 +177,9 @@ class TaskEncoder(nn.Module):
     def forward(
         self, support_x: torch.Tensor, support_y: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
+        if not self.latent_dim:
+            empty = support_x.new_zeros(0)
+            return empty, empty
         examples = torch.cat([support_x.flatten(1), support_y.unsqueeze(1)], dim=1)
         # ReLU before pooling: the set feature is a mean of non-linear per-example features.
         pooled = F.relu(self.example(examples)).mean(dim=0)
@@ -246,7 +256,10 @@ class TaskNetwork(nn.Module):
         self.config = config
         # Built on the meta device, so that the layers' own initialisation draws nothing
         # from the global generator; ``initialise`` then fills the weights from ours.
-        with torch.device("meta"):
+        with torch.device("meta"), warnings.catch_warnings():
+            # Without a task encoder the joining layer's z block is (hidden, 0): nothing
+            # to initialise, which torch warns of.
+            warnings.filterwarnings("ignore", "Initializing zero-element tensors")
             self.encoder = TaskEncoder(config)
             self.predictor = Predictor(config)
         self.to_empty(device="cpu")
