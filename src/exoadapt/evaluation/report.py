@@ -43,7 +43,7 @@ SUMMARY_COLUMNS = (
 LABELS = {
     "meta": "meta-learned (MAML)",
     "pretrain_finetune": "pretrain + fine-tune",
-    "pretrain_matched_finetune": "pretrain, compute-matched, + fine-tune",
+    "pretrain_matched_finetune": "pretrain (compute-matched) + fine-tune",
     "scratch": "from scratch on the demo",
     "promp": "ProMP conditioning",
     "zero_order_hold": "zero-order hold",
@@ -244,7 +244,7 @@ def plot_meta_ablations(
     """Target meta_ablations' figure: at the headline's horizon and steps, per protocol,
     every other network's error minus the default meta-learned network's of the same
     training seed (right of zero: worse than meta-learning), over all seeds with its
-    interval (a bar) and per seed (dots). ``fair`` and ``ablations``: the tables of
+    interval (a bar) and per seed (ticks). ``fair`` and ``ablations``: the tables of
     ``exoadapt.evaluation.seeds``."""
     import matplotlib
 
