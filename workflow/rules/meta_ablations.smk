@@ -1,10 +1,10 @@
-# The fair test of meta-learning (`snakemake meta_ablations`, not in `all`: each training
-# seed is about 25 minutes more on 2 cores). The study trains each network once, with the
-# config's seed; here the meta-learned, the pretrained and the compute-matched networks are
-# trained again with each further seed of meta_ablations.training_seeds (seed + 1, ...),
-# scored on the same evaluation set with the same adaptation (exoadapt.evaluation.seeds),
-# and compared over seeds and units in results/evaluation/fair_comparison.csv. The study's
-# own networks and evaluation are its first seed.
+# The fair test of meta-learning (`snakemake meta_ablations`, not in `all`: about 5 hours
+# of job time, README "Evaluation"). The study trains each network once, with the config's
+# seed; here the meta-learned, the pretrained and the compute-matched networks are trained
+# again with each further seed of meta_ablations.training_seeds (seed + 1, ...), scored on
+# the same evaluation set with the same adaptation, and compared over seeds and units in
+# results/evaluation/fair_comparison.csv (exoadapt.evaluation.seeds); the study's own
+# networks and evaluation are its first seed. Below them, the ablations.
 
 import shlex
 
