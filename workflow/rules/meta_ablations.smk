@@ -1,5 +1,5 @@
-# The fair test of meta-learning (`snakemake meta_ablations`, not in `all`: about 5 hours
-# of job time, README "Evaluation"). The study trains each network once, with the config's
+# The fair test of meta-learning (`snakemake meta_ablations`, not in `all`: hours of job
+# time, README "Evaluation"). The study trains each network once, with the config's
 # seed; here the meta-learned, the pretrained and the compute-matched networks are trained
 # again with each further seed of meta_ablations.training_seeds (seed + 1, ...), scored on
 # the same evaluation set with the same adaptation, and compared over seeds and units in
@@ -14,15 +14,7 @@ EXTRA_SEEDS = TRAINING_SEEDS[1:]
 SEED_WILDCARD = {"seed": "|".join(str(seed) for seed in EXTRA_SEEDS) or "(?!)"}
 SEED_TRAIN_ROOT = f"{TRAIN_ROOT}/seeds/{{seed}}"
 SEED_OUTPUTS = {
-    folder: {
-        name: f"{SEED_TRAIN_ROOT}/{folder}/{name}.{suffix}"
-        for name, suffix in (
-            ("model", "pt"),
-            ("metrics", "json"),
-            ("loss_curve", "png"),
-            ("config", "yaml"),
-        )
-    }
+    folder: TRAINED_FILES(f"{SEED_TRAIN_ROOT}/{folder}")
     for folder in ("meta_training", "pretraining", "pretraining_matched")
 }
 SEED_EVALUATION = "results/evaluation/seeds/{seed}/networks.parquet"
@@ -100,12 +92,8 @@ rule seed_pretrain_matched:
     params:
         **SEED_TRAIN_PARAMS,
         experiment=config["train"]["pretrain_experiment"],
-        extra=lambda wildcards, input: " ".join(
-            [
-                *compute_matched_overrides(config["train"]["experiment"], input.init_model),
-                "tracking.experiment=pretraining",
-                f"tracking.run_name=pretraining_matched_seed{wildcards.seed}",
-            ]
+        extra=lambda wildcards, input: MATCHED_EXTRA(
+            input.init_model, f"pretraining_matched_seed{wildcards.seed}"
         ),
         hydra_dir=f"{SEED_TRAIN_ROOT}/pretraining_matched/hydra",
     log:
@@ -178,15 +166,7 @@ ABLATION_WILDCARDS = {
 }
 ABLATION_ROOT = f"{TRAIN_ROOT}/ablations/{{ablation}}/{{seed}}"
 ABLATION_OUTPUTS = {
-    folder: {
-        name: f"{ABLATION_ROOT}/{folder}/{name}.{suffix}"
-        for name, suffix in (
-            ("model", "pt"),
-            ("metrics", "json"),
-            ("loss_curve", "png"),
-            ("config", "yaml"),
-        )
-    }
+    folder: TRAINED_FILES(f"{ABLATION_ROOT}/{folder}")
     for folder in ("meta_training", "pretraining")
 }
 ABLATION_EVALUATION = "results/evaluation/ablations/{ablation}/{seed}.parquet"

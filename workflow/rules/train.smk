@@ -28,16 +28,18 @@ rule mlflow_init:
 # The checkpoint folder is keyed by the config hash: a killed job resumes where its
 # checkpoint left off.
 TRAIN_ROOT = "results/train"
+# The four files a training run writes into its folder.
+TRAINED_FILES = lambda folder: {
+    name: f"{folder}/{name}.{suffix}"
+    for name, suffix in (
+        ("model", "pt"),
+        ("metrics", "json"),
+        ("loss_curve", "png"),
+        ("config", "yaml"),
+    )
+}
 TRAIN_OUTPUTS = {
-    folder: {
-        name: f"{TRAIN_ROOT}/{folder}/{name}.{suffix}"
-        for name, suffix in (
-            ("model", "pt"),
-            ("metrics", "json"),
-            ("loss_curve", "png"),
-            ("config", "yaml"),
-        )
-    }
+    folder: TRAINED_FILES(f"{TRAIN_ROOT}/{folder}")
     for folder in ("meta_training", "pretraining", "pretraining_matched")
 }
 META_TRAIN_OUTPUTS = TRAIN_OUTPUTS["meta_training"]
@@ -143,6 +145,13 @@ try:
     experiment_steps(config["train"]["experiment"])
 except ValueError as failure:
     raise WorkflowError(f"{_config_sources()}: train.experiment: {failure}") from None
+MATCHED_EXTRA = lambda init_model, run_name: " ".join(
+    [
+        *compute_matched_overrides(config["train"]["experiment"], init_model),
+        "tracking.experiment=pretraining",
+        f"tracking.run_name={run_name}",
+    ]
+)
 
 
 rule pretrain_matched:
@@ -155,13 +164,7 @@ rule pretrain_matched:
         seed=config["seed"],
         device=config["train"]["device"],
         experiment=config["train"]["pretrain_experiment"],
-        extra=lambda wildcards, input: " ".join(
-            [
-                *compute_matched_overrides(config["train"]["experiment"], input.init_model),
-                "tracking.experiment=pretraining",
-                "tracking.run_name=pretraining_matched",
-            ]
-        ),
+        extra=lambda wildcards, input: MATCHED_EXTRA(input.init_model, "pretraining_matched"),
         dataset=lambda wildcards, input: Path(input.manifest).parent.as_posix(),
         app=TRAIN_APP,
         hydra_dir=f"{TRAIN_ROOT}/pretraining_matched/hydra",

@@ -199,11 +199,17 @@ def run_baseline_evaluation(
     provenance = _baseline_provenance(
         inputs, files.pretrain_model, files.matched_model, settings, seed
     )
-    table = pa.Table.from_pandas(rows, preserve_index=False)
-    metadata = {**(table.schema.metadata or {}), BASELINE_PROVENANCE_KEY: json.dumps(provenance)}
-    with atomic_path(files.out) as temporary:
-        pq.write_table(table.replace_schema_metadata(metadata), temporary)
+    _write_scores(rows, files.out, BASELINE_PROVENANCE_KEY, provenance)
     return rows
+
+
+def _write_scores(rows: pd.DataFrame, path: Path, key: bytes, provenance: dict) -> None:
+    """Per-trajectory rows as parquet (every bit kept), what they were computed from in the
+    file's metadata under ``key``."""
+    table = pa.Table.from_pandas(rows, preserve_index=False)
+    metadata = {**(table.schema.metadata or {}), key: json.dumps(provenance)}
+    with atomic_path(path) as temporary:
+        pq.write_table(table.replace_schema_metadata(metadata), temporary)
 
 
 @dataclass(frozen=True)
@@ -254,10 +260,7 @@ def run_network_evaluation(
         "settings": asdict(settings),
         "seed": seed,
     }
-    table = pa.Table.from_pandas(rows, preserve_index=False)
-    metadata = {**(table.schema.metadata or {}), b"exoadapt.evaluation": json.dumps(provenance)}
-    with atomic_path(files.out) as temporary:
-        pq.write_table(table.replace_schema_metadata(metadata), temporary)
+    _write_scores(rows, files.out, b"exoadapt.evaluation", provenance)
     return rows
 
 

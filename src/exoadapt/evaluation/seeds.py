@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from exoadapt.evaluation.settings import ADAPTED_METHODS
-from exoadapt.evaluation.statistics import Interval, mean_interval
+from exoadapt.evaluation.statistics import mean_interval
 
 POOLED = "all"  # the seed column's value for the rows over every seed
 FAIR_COLUMNS = (
@@ -87,6 +87,79 @@ def _unit_grid(rows: pd.DataFrame) -> pd.DataFrame:
     return np.degrees(per_unit)
 
 
+def _per_seed_rows(
+    per_seed: Mapping[int, pd.DataFrame], methods: tuple[str, ...], what: str
+) -> pd.DataFrame:
+    """The rows of ``methods`` of every training seed's table, with its seed; a seed
+    without one of them is an error naming ``what``."""
+    frames = []
+    for training_seed, table in per_seed.items():
+        chosen = table[table["method"].isin(methods)]
+        missing = sorted(set(methods) - set(chosen["method"]))
+        if missing:
+            raise ValueError(f"{what}training seed {training_seed}: no rows of {missing}")
+        frames.append(chosen.assign(seed=int(training_seed)))
+    return pd.concat(frames, ignore_index=True)
+
+
+def _compared(
+    name: str,
+    key: tuple[str, int, int],
+    grid: pd.DataFrame,
+    difference: pd.DataFrame,
+    confidence: float,
+    samples: int,
+    rng: np.random.Generator,
+) -> list[dict[str, object]]:
+    """One network's rows at (protocol, horizon, steps) ``key``: per seed the error and the
+    paired ``difference`` (seeds x units grids) with Student-t intervals over units, then
+    both over seeds and units by the crossed bootstrap. Generic column names: ``name``,
+    ``difference_deg``, ``difference_low_deg``, ``difference_high_deg``."""
+    protocol, horizon, steps = key
+
+    def row(seed, seeds, units, error, paired, interval) -> dict[str, object]:
+        return {
+            "name": name,
+            "seed": str(seed),
+            "protocol": protocol,
+            "horizon_ms": int(horizon),
+            "steps": int(steps),
+            "seeds": int(seeds),
+            "units": int(units),
+            "rmse_deg": error.mean,
+            "ci_low_deg": error.low,
+            "ci_high_deg": error.high,
+            "difference_deg": paired.mean,
+            "difference_low_deg": paired.low,
+            "difference_high_deg": paired.high,
+            "interval": interval,
+        }
+
+    rows = []
+    for training_seed in grid.index:
+        error = mean_interval(grid.loc[training_seed].to_numpy(), confidence)
+        paired = mean_interval(difference.loc[training_seed].to_numpy(), confidence)
+        rows.append(row(training_seed, 1, error.n, error, paired, T_OVER_UNITS))
+    error = crossed_bootstrap(grid.to_numpy(), samples, confidence, rng)
+    paired = crossed_bootstrap(difference.to_numpy(), samples, confidence, rng)
+    rows.append(row(POOLED, len(grid.index), grid.shape[1], error, paired, CROSSED_BOOTSTRAP))
+    return rows
+
+
+def _table(
+    rows: list[dict[str, object]], names: list[str], columns: dict[str, str]
+) -> pd.DataFrame:
+    """``_compared``'s rows as one table, its generic columns renamed by ``columns``, in the
+    order protocol, horizon, steps, ``names``' order, each seed then the pooled row."""
+    table = pd.DataFrame(rows)
+    order = table.assign(
+        name_order=table["name"].map({n: i for i, n in enumerate(names)}),
+        pooled=table["seed"] == POOLED,
+        seed_number=pd.to_numeric(table["seed"], errors="coerce"),
+    ).sort_values(["protocol", "horizon_ms", "steps", "name_order", "pooled", "seed_number"])
+    return table.loc[order.index].reset_index(drop=True).rename(columns=columns)
+
+
 def fair_comparison(
     per_seed: Mapping[int, pd.DataFrame], confidence: float, samples: int, seed: int
 ) -> pd.DataFrame:
@@ -95,70 +168,23 @@ def fair_comparison(
     rows of the adapted methods (``exoadapt.evaluation.run.PER_TRAJECTORY_COLUMNS``)."""
     if len(per_seed) < 1:
         raise ValueError("no training seed to compare")
-    frames = []
-    for training_seed, table in per_seed.items():
-        chosen = table[table["method"].isin(ADAPTED_METHODS)]
-        if set(chosen["method"]) != set(ADAPTED_METHODS):
-            missing = sorted(set(ADAPTED_METHODS) - set(chosen["method"]))
-            raise ValueError(f"training seed {training_seed}: no rows of {missing}")
-        frames.append(chosen.assign(seed=int(training_seed)))
-    rows = pd.concat(frames, ignore_index=True)
+    rows = _per_seed_rows(per_seed, ADAPTED_METHODS, "")
     rng = np.random.default_rng(seed)
     out = []
-    for (protocol, horizon, steps), scope in rows.groupby(["protocol", "horizon_ms", "steps"]):
+    for key, scope in rows.groupby(["protocol", "horizon_ms", "steps"]):
         grids = {method: _unit_grid(scope[scope["method"] == method]) for method in ADAPTED_METHODS}
         meta = grids["meta"]
         for method, grid in grids.items():
             if not (grid.index.equals(meta.index) and grid.columns.equals(meta.columns)):
                 raise ValueError(f"{method} and meta are not scored on the same seeds and units")
-            difference = meta - grid
-            for training_seed in grid.index:
-                error = mean_interval(grid.loc[training_seed].to_numpy(), confidence)
-                paired = mean_interval(difference.loc[training_seed].to_numpy(), confidence)
-                out.append(
-                    _row(method, training_seed, protocol, horizon, steps, 1, error, paired)
-                    | {"interval": T_OVER_UNITS}
-                )
-            error = crossed_bootstrap(grid.to_numpy(), samples, confidence, rng)
-            paired = crossed_bootstrap(difference.to_numpy(), samples, confidence, rng)
-            out.append(
-                _row(method, POOLED, protocol, horizon, steps, len(grid.index), error, paired)
-                | {"units": grid.shape[1], "interval": CROSSED_BOOTSTRAP}
-            )
-    table = pd.DataFrame(out, columns=list(FAIR_COLUMNS))
-    order = table.assign(
-        method_order=table["method"].map({m: i for i, m in enumerate(ADAPTED_METHODS)}),
-        pooled=table["seed"] == POOLED,
-        seed_number=pd.to_numeric(table["seed"], errors="coerce"),
-    ).sort_values(["protocol", "horizon_ms", "steps", "method_order", "pooled", "seed_number"])
-    return table.loc[order.index].reset_index(drop=True)
-
-
-def _row(
-    method: str,
-    training_seed: int | str,
-    protocol: str,
-    horizon: int,
-    steps: int,
-    seeds: int,
-    error: Interval | BootstrapInterval,
-    paired: Interval | BootstrapInterval,
-) -> dict[str, object]:
-    return {
-        "method": method,
-        "seed": str(training_seed),
-        "protocol": protocol,
-        "horizon_ms": int(horizon),
-        "steps": int(steps),
-        "seeds": int(seeds),
-        "units": int(getattr(error, "n", 0)),
-        "rmse_deg": error.mean,
-        "ci_low_deg": error.low,
-        "ci_high_deg": error.high,
-        "meta_minus_deg": paired.mean,
-        "meta_minus_low_deg": paired.low,
-        "meta_minus_high_deg": paired.high,
+            out += _compared(method, key, grid, meta - grid, confidence, samples, rng)
+    columns = {
+        "name": "method",
+        "difference_deg": "meta_minus_deg",
+        "difference_low_deg": "meta_minus_low_deg",
+        "difference_high_deg": "meta_minus_high_deg",
     }
+    return _table(out, list(ADAPTED_METHODS), columns)[list(FAIR_COLUMNS)]
 
 
 DEFAULT = "default"  # the ablation column's value for the study's own meta-learned network
@@ -180,16 +206,6 @@ ABLATION_COLUMNS = (
 )
 
 
-def _meta_rows(per_seed: Mapping[int, pd.DataFrame], what: str) -> pd.DataFrame:
-    frames = []
-    for training_seed, table in per_seed.items():
-        chosen = table[table["method"] == "meta"]
-        if chosen.empty:
-            raise ValueError(f"{what}, training seed {training_seed}: no meta-learned rows")
-        frames.append(chosen.assign(seed=int(training_seed)))
-    return pd.concat(frames, ignore_index=True)
-
-
 def ablation_comparison(
     default: Mapping[int, pd.DataFrame],
     ablated: Mapping[str, Mapping[int, pd.DataFrame]],
@@ -201,14 +217,14 @@ def ablation_comparison(
     seed (``ABLATION_COLUMNS``: per seed, and over seeds and units as in
     ``fair_comparison``); ``default`` and each of ``ablated``: per training seed the
     per-trajectory rows with the (ablated) network as method ``meta``."""
-    networks = {DEFAULT: _meta_rows(default, DEFAULT)}
+    networks = {DEFAULT: _per_seed_rows(default, ("meta",), f"{DEFAULT}, ")}
     for name, per_seed in ablated.items():
         if set(per_seed) != set(default):
             raise ValueError(
                 f"ablation {name}: trained with seeds {sorted(per_seed)}, the default with "
                 f"{sorted(default)}"
             )
-        networks[name] = _meta_rows(per_seed, f"ablation {name}")
+        networks[name] = _per_seed_rows(per_seed, ("meta",), f"ablation {name}, ")
     rng = np.random.default_rng(seed)
     out = []
     keys = ["protocol", "horizon_ms", "steps"]
@@ -222,54 +238,11 @@ def ablation_comparison(
             grid = _unit_grid(grouped[name][key])
             if not (grid.index.equals(base.index) and grid.columns.equals(base.columns)):
                 raise ValueError(f"ablation {name}: not scored on the default's units")
-            difference = grid - base
-            for training_seed in grid.index:
-                error = mean_interval(grid.loc[training_seed].to_numpy(), confidence)
-                paired = mean_interval(difference.loc[training_seed].to_numpy(), confidence)
-                out.append(
-                    _ablation_row(name, training_seed, key, 1, error.n, error, paired)
-                    | {"interval": T_OVER_UNITS}
-                )
-            error_all = crossed_bootstrap(grid.to_numpy(), samples, confidence, rng)
-            paired_all = crossed_bootstrap(difference.to_numpy(), samples, confidence, rng)
-            out.append(
-                _ablation_row(
-                    name, POOLED, key, len(grid.index), grid.shape[1], error_all, paired_all
-                )
-                | {"interval": CROSSED_BOOTSTRAP}
-            )
-    table = pd.DataFrame(out, columns=list(ABLATION_COLUMNS))
-    names = list(networks)
-    order = table.assign(
-        ablation_order=table["ablation"].map({n: i for i, n in enumerate(names)}),
-        pooled=table["seed"] == POOLED,
-        seed_number=pd.to_numeric(table["seed"], errors="coerce"),
-    ).sort_values(["protocol", "horizon_ms", "steps", "ablation_order", "pooled", "seed_number"])
-    return table.loc[order.index].reset_index(drop=True)
-
-
-def _ablation_row(
-    name: str,
-    training_seed: int | str,
-    key: tuple[str, int, int],
-    seeds: int,
-    units: int,
-    error: Interval | BootstrapInterval,
-    paired: Interval | BootstrapInterval,
-) -> dict[str, object]:
-    protocol, horizon, steps = key
-    return {
-        "ablation": name,
-        "seed": str(training_seed),
-        "protocol": protocol,
-        "horizon_ms": int(horizon),
-        "steps": int(steps),
-        "seeds": int(seeds),
-        "units": int(units),
-        "rmse_deg": error.mean,
-        "ci_low_deg": error.low,
-        "ci_high_deg": error.high,
-        "minus_default_deg": paired.mean,
-        "minus_default_low_deg": paired.low,
-        "minus_default_high_deg": paired.high,
+            out += _compared(name, key, grid, grid - base, confidence, samples, rng)
+    columns = {
+        "name": "ablation",
+        "difference_deg": "minus_default_deg",
+        "difference_low_deg": "minus_default_low_deg",
+        "difference_high_deg": "minus_default_high_deg",
     }
+    return _table(out, list(networks), columns)[list(ABLATION_COLUMNS)]
