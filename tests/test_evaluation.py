@@ -673,3 +673,10 @@ def test_every_ablated_network_is_scored_the_same_way(evaluation_inputs, tmp_pat
     assert set(rows["method"]) == {"meta"} and np.isfinite(rows["rmse_rad"]).all()
     zero, adapted = (rows[rows["steps"] == s]["rmse_rad"].to_numpy() for s in (0, 2))
     assert not np.array_equal(zero, adapted)  # the adaptation steps change the forecasts
+
+
+def test_the_headline_needs_every_baseline_but_the_compute_matched_one():
+    rows = scores(0.005)
+    assert "pretrain_matched_finetune" not in headline(rows, EvaluationSettings())["baselines"]
+    with pytest.raises(ValueError, match="no scores of promp"):
+        headline(rows[rows["method"] != "promp"], EvaluationSettings())

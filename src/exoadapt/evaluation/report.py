@@ -23,6 +23,7 @@ import pandas as pd
 from exoadapt.evaluation.seeds import DEFAULT, POOLED
 from exoadapt.evaluation.settings import (
     ADAPTED_METHODS,
+    MATCHED_METHOD,
     METHODS,
     SCORED_PROTOCOLS,
     EvaluationSettings,
@@ -87,7 +88,10 @@ def baseline_steps(per_trajectory: pd.DataFrame, method: str, steps: int) -> int
     adapted method, its only entry otherwise."""
     if method in ADAPTED_METHODS:
         return steps
-    return int(per_trajectory.loc[per_trajectory["method"] == method, "steps"].iloc[0])
+    theirs = per_trajectory.loc[per_trajectory["method"] == method, "steps"]
+    if theirs.empty:
+        raise ValueError(f"no scores of {method}")
+    return int(theirs.iloc[0])
 
 
 def headline(
@@ -104,10 +108,11 @@ def headline(
     steps = settings.headline_steps
     meta = _unit_scores(scope, "meta", steps)
     comparisons = {}
-    # Against every baseline scored (the compute-matched one needs its own training run).
+    # Against every baseline; the compute-matched one only where it was scored (it needs a
+    # training run of its own), every other one must be there.
     scored = set(scope["method"])
     for method in METHODS:
-        if method == "meta" or method not in scored:
+        if method == "meta" or (method == MATCHED_METHOD and method not in scored):
             continue
         their_steps = baseline_steps(scope, method, steps)
         theirs = _unit_scores(scope, method, their_steps).reindex(meta.index)

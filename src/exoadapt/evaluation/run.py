@@ -42,7 +42,7 @@ from exoadapt.evaluation.forecast import (
     zero_order_hold,
 )
 from exoadapt.evaluation.primitives import fit_promp
-from exoadapt.evaluation.settings import EvaluationSettings
+from exoadapt.evaluation.settings import MATCHED_METHOD, EvaluationSettings
 from exoadapt.model.network import TaskNetwork
 
 log = logging.getLogger(__name__)
@@ -160,7 +160,7 @@ def evaluate(
         for method, model in (
             ("meta", meta),
             ("pretrain_finetune", pretrain),
-            ("pretrain_matched_finetune", matched),
+            (MATCHED_METHOD, matched),
         )
         if model is not None
     }

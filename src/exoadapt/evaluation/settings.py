@@ -14,7 +14,8 @@ from exoadapt.evaluation.primitives import ProMPSettings
 # meta-learned network, the pretrained one, and the pretrained one trained on for as many
 # further steps as meta-training took: the compute-matched baseline), the rest baselines
 # with one value each.
-ADAPTED_METHODS = ("meta", "pretrain_finetune", "pretrain_matched_finetune")
+MATCHED_METHOD = "pretrain_matched_finetune"
+ADAPTED_METHODS = ("meta", "pretrain_finetune", MATCHED_METHOD)
 METHODS = (*ADAPTED_METHODS, "scratch", "promp", "zero_order_hold", "constant_velocity")
 
 EVALUATION_PROTOCOLS = tuple(p for p in PROTOCOLS if p != "meta_train")
