@@ -24,6 +24,11 @@ Reported:
   ``ratio_vs_library_conv`` = ours / theirs. By CPU time (this process, every thread), not
   wall: a library convolution may start threads of its own that wall time would not charge
   it for. ``details`` has both CPU times per meta-step.
+- ``study_pretrain_steps_per_s``, ``meta_over_pretrain_step_cost``: ordinary training steps
+  (``pretrain_step``) at the pretraining experiment's settings on the same batches, by CPU
+  time, interleaved with the study's meta-steps, and a meta-step's time over one of them:
+  the ratio the wall-time-matched baseline takes (config ``meta_ablations.
+  walltime_step_cost_ratio``, shown beside as ``configured_step_cost_ratio``).
 - ``max_abs_grad_diff``: the largest difference between the two meta gradients, over
   every parameter, on identical inputs (weights, batch and noise), before any step.
 - ``adapt_5_steps_ms``: deployment, ``MAML.adapt`` (five steps, z at the posterior mean)
@@ -177,12 +182,21 @@ def _library_convolutions():
         Predictor.features = ours
 
 
-def _study_maml_config():
-    """The study's meta-training settings: the default rule with the experiment's keys."""
+def _study_maml_config(pretraining: bool = False):
+    """The study's meta-training settings (``pretraining``: its pretraining's, which take
+    meta-training's and set their own): the default rule with the experiments' keys."""
     from exoadapt.meta.maml import MAMLConfig
 
-    experiment = yaml.safe_load((REPO / "config/train/experiment/meta_training.yaml").read_text())
-    return MAMLConfig(**experiment["maml"])
+    def keys(name: str) -> dict:
+        path = REPO / f"config/train/experiment/{name}.yaml"
+        return yaml.safe_load(path.read_text())["maml"]
+
+    return MAMLConfig(**{**keys("meta_training"), **(keys("pretrain") if pretraining else {})})
+
+
+def _configured_step_cost_ratio() -> float:
+    config = yaml.safe_load((REPO / "config/config.yaml").read_text())
+    return float(config["meta_ablations"]["walltime_step_cost_ratio"])
 
 
 def _met(value: float, rule: tuple[str, float]) -> bool:
@@ -237,13 +251,18 @@ def run() -> dict:
         # the same initial weights.
         theirs = MAML(network_config, study_config, SEED, velocity=velocity)
         mine = MAML(network_config, study_config, SEED, velocity=velocity)
+        ordinary = MAML(network_config, _study_maml_config(True), SEED, velocity=velocity)
         _meta_steps(mine.meta_step, rolled, WARMUP_STEPS, 0, CPU)
+        _meta_steps(ordinary.pretrain_step, rolled, WARMUP_STEPS, 0, CPU)
         with _library_convolutions():
             _meta_steps(theirs.meta_step, rolled, WARMUP_STEPS, 0, CPU)
-        cpu_times, library_times = [], []
+        cpu_times, library_times, pretrain_times = [], [], []
         for repeat in range(REPEATS):
             offset = repeat * STEPS_PER_REPEAT
             cpu_times.append(_meta_steps(mine.meta_step, rolled, STEPS_PER_REPEAT, offset, CPU))
+            pretrain_times.append(
+                _meta_steps(ordinary.pretrain_step, rolled, STEPS_PER_REPEAT, offset, CPU)
+            )
             with _library_convolutions():
                 library_times.append(
                     _meta_steps(theirs.meta_step, rolled, STEPS_PER_REPEAT, offset, CPU)
@@ -278,6 +297,11 @@ def run() -> dict:
         "ratio_vs_library_conv": round(
             statistics.median(library_times) / statistics.median(cpu_times), 3
         ),
+        "study_pretrain_steps_per_s": round(1.0 / statistics.median(pretrain_times), 3),
+        "meta_over_pretrain_step_cost": round(
+            statistics.median(cpu_times) / statistics.median(pretrain_times), 2
+        ),
+        "configured_step_cost_ratio": _configured_step_cost_ratio(),
         "max_abs_grad_diff": difference,
         "adapt_5_steps_ms": round(1000 * statistics.median(adapt_times), 3),
         "predict_p99_ms": round(1000 * p99, 4),
@@ -294,6 +318,7 @@ def run() -> dict:
             "higher_meta_step_ms": [round(1000 * t, 2) for t in peer_times],
             "meta_step_cpu_ms": [round(1000 * t, 2) for t in cpu_times],
             "library_conv_meta_step_cpu_ms": [round(1000 * t, 2) for t in library_times],
+            "pretrain_step_cpu_ms": [round(1000 * t, 2) for t in pretrain_times],
             "largest_abs_meta_grad": largest,
             "adapt_ms": [round(1000 * t, 2) for t in adapt_times],
             "predict_p50_ms": round(1000 * statistics.median(predict_times), 4),

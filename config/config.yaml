@@ -110,11 +110,19 @@ evaluation:
 # The fair test of meta-learning (`snakemake meta_ablations`, not in `all`): the three
 # trained networks (meta-learned, pretrained, compute-matched) trained again with each
 # further training seed (seed + 1, ...; the study's own networks are the first) and
-# compared over seeds and units (results/evaluation/fair_comparison.csv; the interval a
-# bootstrap of seeds and units both, exoadapt.evaluation.seeds).
+# compared over seeds and units, with a wall-time-matched baseline for every seed
+# (results/evaluation/fair_comparison.csv; the interval a bootstrap of seeds and units
+# both, exoadapt.evaluation.seeds).
 meta_ablations:
   training_seeds: 3
   bootstrap_samples: 10000
+  # The wall-time-matched baseline (beside the compute-matched one in fair_comparison.csv):
+  # pretraining continued for this many times meta-training's steps, a meta-step's time
+  # over an ordinary training step's at the study's settings. Measured, not chosen:
+  # `make bench` (maml: meta_over_pretrain_step_cost, CPU time, one thread) gave 8.8 to
+  # 10.3, median 9.3 over four runs, on this project's 2-core machine (2026-12-21).
+  # Validation (as often in both) and start-up add the same to each job.
+  walltime_step_cost_ratio: 9.3
   # Each ablation: the meta-learned network trained with these overrides of the
   # meta-training experiment, once per training seed, scored the same way and compared
   # with the default network of its seed (results/evaluation/ablations.csv). One that

@@ -655,6 +655,24 @@ def test_a_training_seeds_networks_are_scored_as_the_studys_are(evaluation_input
     pd.testing.assert_frame_equal(written[keys], study[keys])
 
 
+def test_the_walltime_matched_network_is_scored_alone_as_the_matched_one_is(
+    evaluation_inputs, tmp_path
+):
+    """Rule walltime_evaluate: one network, scored exactly as the compute-matched baseline
+    would be, under its own method."""
+    root, _, pretrain, _ = evaluation_inputs
+    alone = NetworkFiles(root, None, tmp_path / "w.parquet", walltime_model=pretrain)
+    rows = run_network_evaluation(alone, TINY, seed=7)
+    assert set(rows["method"]) == {"pretrain_walltime_finetune"}
+    as_matched = run_network_evaluation(
+        NetworkFiles(root, None, tmp_path / "m.parquet", matched_model=pretrain), TINY, seed=7
+    )
+    np.testing.assert_array_equal(rows["rmse_rad"], as_matched["rmse_rad"])
+    with pytest.raises(ValueError, match=r"none\.parquet: no trained network"):
+        run_network_evaluation(NetworkFiles(root, None, tmp_path / "none.parquet"), TINY, 7)
+    assert not (tmp_path / "none.parquet").exists()
+
+
 @pytest.mark.parametrize(
     ("network", "maml"),
     [

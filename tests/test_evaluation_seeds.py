@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from exoadapt.errors import InputError
-from exoadapt.evaluation.pipeline import run_fair_comparison
+from exoadapt.evaluation.pipeline import run_fair_comparison, track_comparison
 from exoadapt.evaluation.report import plot_meta_ablations
 from exoadapt.evaluation.run import PER_TRAJECTORY_COLUMNS
 from exoadapt.evaluation.seeds import (
@@ -19,7 +19,7 @@ from exoadapt.evaluation.seeds import (
     crossed_bootstrap,
     fair_comparison,
 )
-from exoadapt.evaluation.settings import ADAPTED_METHODS, EvaluationSettings
+from exoadapt.evaluation.settings import ADAPTED_METHODS, WALLTIME_METHOD, EvaluationSettings
 from exoadapt.evaluation.statistics import mean_interval
 
 
@@ -126,6 +126,68 @@ def test_the_rule_reads_the_study_table_and_the_seeds_tables(tmp_path):
     with pytest.raises(InputError, match=r"broken\.csv.*no column"):
         run_fair_comparison(study, 1, {2: broken}, tmp_path / "x.csv", 0.95, 200, seed=5)
     assert not (tmp_path / "x.csv").exists()
+
+
+def walltime_rows(seed_offset: float, gap: float) -> pd.DataFrame:
+    """Rule walltime_evaluate's table: the wall-time-matched network alone, ``gap`` rad
+    worse than meta-learning in every unit."""
+    table = per_trajectory(seed_offset, gap)
+    return table[table["method"] == "pretrain_finetune"].assign(method=WALLTIME_METHOD)
+
+
+def test_the_wall_time_matched_baseline_joins_every_seed(tmp_path):
+    study, other = tmp_path / "per_trajectory.csv", tmp_path / "networks.parquet"
+    per_trajectory(0.0, 0.002).to_csv(study, index=False)
+    per_trajectory(0.003, 0.002).to_parquet(other)
+    walltime = {1: tmp_path / "w1.parquet", 2: tmp_path / "w2.parquet"}
+    walltime_rows(0.0, 0.0005).to_parquet(walltime[1])
+    walltime_rows(0.003, 0.0015).to_parquet(walltime[2])
+    out = tmp_path / "fair_comparison.csv"
+    table = run_fair_comparison(study, 1, {2: other}, out, 0.95, 200, 5, walltime)
+    assert list(dict.fromkeys(table["method"])) == [*ADAPTED_METHODS, WALLTIME_METHOD]
+    mine = table[(table["method"] == WALLTIME_METHOD) & (table["steps"] == 5)]
+    by_seed = dict(zip(mine["seed"], mine["meta_minus_deg"], strict=True))
+    assert by_seed["1"] == pytest.approx(-np.degrees(0.0005))
+    assert by_seed[POOLED] == pytest.approx(-np.degrees(0.001))
+    with pytest.raises(ValueError, match=r"wall-time-matched networks of seeds \[1\]"):
+        run_fair_comparison(
+            study, 1, {2: other}, tmp_path / "x.csv", 0.95, 200, 5, {1: walltime[1]}
+        )
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_a_comparison_is_a_parent_mlflow_run_with_a_child_per_network(tmp_path):
+    from exoadapt.tracking.runs import PARENT_TAG, Store
+    from exoadapt.tracking.store import StoreLayout, initialise_store, write_store_record
+
+    layout = StoreLayout(database=tmp_path / "mlflow.db", artifact_root=tmp_path / "artifacts")
+    ready = tmp_path / "store.ready"
+    write_store_record(initialise_store(layout, ["evaluation"]), ready)
+    tables = {1: per_trajectory(0.0, 0.001), 2: per_trajectory(0.0005, 0.001)}
+    ablations = ablation_comparison(
+        tables, {"first_order": {1: meta_rows(0.002), 2: meta_rows(0.0045)}}, 0.95, 200, 1
+    )
+    out = tmp_path / "ablations.csv"
+    ablations.to_csv(out, index=False)
+    params = {"first_order": {"overrides": "maml.first_order=true"}}
+    track_comparison(ready, "ablations", ablations, "ablation", "minus_default_deg", params, [out])
+    store = Store.from_sentinel(ready)
+    runs = store.client().search_runs([store.experiment_id("evaluation")])
+    by_name = {run.info.run_name: run for run in runs}
+    assert set(by_name) == {"ablations", "ablations/default", "ablations/first_order"}
+    parent = by_name["ablations"]
+    child = by_name["ablations/first_order"]
+    assert child.data.tags[PARENT_TAG] == parent.info.run_id
+    assert child.data.params == {"overrides": "maml.first_order=true"}
+    where = "unseen_task_unseen_user/100ms"
+    assert child.data.metrics[f"minus_default_deg/{where}"] == pytest.approx(np.degrees(0.003))
+    assert f"minus_default_low_deg/{where}" in child.data.metrics
+    assert f"seed2/rmse_deg/{where}" in child.data.metrics
+    history = store.client().get_metric_history(child.info.run_id, f"rmse_deg/{where}")
+    assert sorted(m.step for m in history) == [0, 5]
+    artifacts = [a.path for a in store.client().list_artifacts(parent.info.run_id)]
+    assert artifacts == ["ablations.csv"]
+    assert {run.info.status for run in runs} == {"FINISHED"}
 
 
 def meta_rows(offset: float) -> pd.DataFrame:

@@ -26,7 +26,11 @@ from hydra.errors import ConfigCompositionException
 from exoadapt.dataset.contract import SHARD_COLUMNS
 from exoadapt.errors import InputError
 from exoadapt.meta.checkpoint import read_model_file
-from exoadapt.meta.experiments import compute_matched_overrides, experiment_steps
+from exoadapt.meta.experiments import (
+    compute_matched_overrides,
+    experiment_steps,
+    walltime_matched_overrides,
+)
 from exoadapt.meta.maml import MAML, adapt
 from exoadapt.meta.train import run_job, typed
 from exoadapt.meta.training import (
@@ -296,6 +300,21 @@ def test_the_compute_matched_baseline_trains_on_for_meta_trainings_steps(dataset
         run_job(tiny_config(dataset, tmp_path / name, f"train.seed={seed}"))
     model = lambda name: (tmp_path / name / "model.pt").read_bytes()  # noqa: E731
     assert model("m1") == model("m1again") and model("m1") != model("m2")
+
+
+def test_the_walltime_baseline_trains_the_ratios_steps_validating_as_often(dataset, tmp_path):
+    """Rule walltime_pretrain's overrides on a tiny configuration: 2.5 times meta-training's
+    6 steps, its 3 validations (every 2 steps) kept at 3 (every 5)."""
+    run_job(tiny_config(dataset, tmp_path / "pre", PRETRAIN))
+    pretrained = tmp_path / "pre" / "model.pt"
+    extra = walltime_matched_overrides("tiny", pretrained, 2.5)
+    run_job(tiny_config(dataset, tmp_path / "w", *extra))
+    trained = read_model_file(tmp_path / "w" / "model.pt")
+    assert trained.metadata["steps"] == 15 and trained.metadata["objective"] == "pretrain"
+    history = json.loads((tmp_path / "w" / "metrics.json").read_text())["history"]
+    assert [record["step"] for record in history] == [5, 10, 15]
+    meta = typed(tiny_config(dataset, tmp_path / "m")).train
+    assert len(history) == meta.steps // meta.log_every
 
 
 def test_every_configured_ablation_trains_on_a_tiny_configuration(dataset, tmp_path):

@@ -162,6 +162,9 @@ def test_the_compute_matched_baseline_trains_on_from_the_pretrained_model(tmp_pa
     assert "train.experiment: " in message and "no training experiment 'absent'" in message
 
 
+SEEDS = (20250, 20251, 20252)
+
+
 def test_meta_ablations_trains_the_networks_again_with_each_further_seed(tmp_path):
     jobs = dry_run(["meta_ablations"], workdir=tmp_path)
     seeded = [job for job in jobs if job.rule.startswith("seed_")]
@@ -177,7 +180,22 @@ def test_meta_ablations_trains_the_networks_again_with_each_further_seed(tmp_pat
     (comparison,) = [job for job in jobs if job.rule == "fair_comparison"]
     assert "results/evaluation/per_trajectory.csv" in comparison.inputs  # the study's seed
     planned_by_all = {job.rule for job in dry_run(["all"], workdir=tmp_path)}
-    assert not any(rule.startswith(("seed_", "ablation")) for rule in planned_by_all)
+    assert not any(rule.startswith(("seed_", "ablation", "walltime_")) for rule in planned_by_all)
+    # The wall-time-matched baseline, for every seed (the study's too) from its pretraining,
+    # each scored and in the comparison, which is tracked in MLflow.
+    walltime = {job.outputs[0]: job for job in jobs if job.rule == "walltime_pretrain"}
+    assert sorted(walltime) == [f"results/train/walltime/{s}/model.pt" for s in SEEDS]
+    assert (
+        "results/train/pretraining/model.pt"
+        in walltime["results/train/walltime/20250/model.pt"].inputs
+    )
+    assert (
+        "results/train/seeds/20252/pretraining/model.pt"
+        in walltime["results/train/walltime/20252/model.pt"].inputs
+    )
+    for seed in SEEDS:
+        assert f"results/evaluation/walltime/{seed}.parquet" in comparison.inputs
+    assert "results/mlflow/store.ready" in comparison.inputs
     # Six ablations of the meta-learned network, each once per seed; the two that change
     # the network pretrain their own, the others start from the seed's pretrained one.
     trained = [job for job in jobs if job.rule == "ablation_meta_train"]
@@ -197,6 +215,7 @@ def test_meta_ablations_trains_the_networks_again_with_each_further_seed(tmp_pat
     (table,) = [job for job in jobs if job.rule == "ablations"]
     assert "results/evaluation/seeds/20251/networks.parquet" in table.inputs
     assert "results/evaluation/per_trajectory.csv" in table.inputs
+    assert "results/mlflow/store.ready" in table.inputs
     assert {"results/figures/meta_ablations.png", "results/evaluation/ablations.csv"} <= {
         path for job in jobs for path in job.outputs
     }

@@ -3,10 +3,14 @@
 # seed; here the meta-learned, the pretrained and the compute-matched networks are trained
 # again with each further seed of meta_ablations.training_seeds (seed + 1, ...), scored on
 # the same evaluation set with the same adaptation, and compared over seeds and units in
-# results/evaluation/fair_comparison.csv (exoadapt.evaluation.seeds); the study's own
-# networks and evaluation are its first seed. Below them, the ablations.
+# results/evaluation/fair_comparison.csv (exoadapt.evaluation.seeds) with a wall-time-
+# matched baseline of every seed; the study's own networks and evaluation are its first
+# seed. Below them, the ablations. Each comparison is also an MLflow run (experiment
+# evaluation) with a child per network.
 
 import shlex
+
+from exoadapt.meta.experiments import walltime_matched_overrides
 
 ABLATIONS = config["meta_ablations"]
 TRAINING_SEEDS = [config["seed"] + k for k in range(ABLATIONS["training_seeds"])]
@@ -19,6 +23,12 @@ SEED_OUTPUTS = {
 }
 SEED_EVALUATION = "results/evaluation/seeds/{seed}/networks.parquet"
 FAIR_COMPARISON = "results/evaluation/fair_comparison.csv"
+# A training seed's model of a TRAIN_OUTPUTS folder (the study's own for its seed).
+SEED_TRAINED = lambda seed, folder: (
+    TRAIN_OUTPUTS[folder]["model"]
+    if int(seed) == TRAINING_SEEDS[0]
+    else SEED_OUTPUTS[folder]["model"].format(seed=seed)
+)
 SEED_TRAIN_PARAMS = {
     "seed": lambda wildcards: wildcards.seed,
     "device": config["train"]["device"],
@@ -124,18 +134,83 @@ rule seed_evaluate:
         "results/benchmarks/evaluation/seeds/{seed}.tsv",
     threads: 1
     script:
-        "../scripts/seed_evaluate.py"
+        "../scripts/network_evaluate.py"
+
+
+# The wall-time-matched baseline, beside the compute-matched one: pretraining continued
+# from each training seed's pretrained network for the ordinary steps that take as long as
+# meta-training's meta-steps (meta_ablations.walltime_step_cost_ratio times as many, the
+# ratio measured by `make bench`), validated as often in all; scored alone per seed.
+WALLTIME_WILDCARD = {"seed": "|".join(str(seed) for seed in TRAINING_SEEDS)}
+WALLTIME_ROOT = f"{TRAIN_ROOT}/walltime/{{seed}}"
+WALLTIME_OUTPUTS = TRAINED_FILES(WALLTIME_ROOT)
+WALLTIME_EVALUATION = "results/evaluation/walltime/{seed}.parquet"
+
+
+rule walltime_pretrain:
+    input:
+        **META_TRAIN_INPUTS,
+        init_model=lambda wildcards: SEED_TRAINED(wildcards.seed, "pretraining"),
+    output:
+        **WALLTIME_OUTPUTS,
+    wildcard_constraints:
+        **WALLTIME_WILDCARD,
+    params:
+        **SEED_TRAIN_PARAMS,
+        experiment=config["train"]["pretrain_experiment"],
+        extra=lambda wildcards, input: " ".join(
+            [
+                *walltime_matched_overrides(
+                    config["train"]["experiment"],
+                    input.init_model,
+                    ABLATIONS["walltime_step_cost_ratio"],
+                ),
+                "tracking.experiment=pretraining",
+                f"tracking.run_name=pretraining_walltime_seed{wildcards.seed}",
+            ]
+        ),
+        hydra_dir=f"{WALLTIME_ROOT}/hydra",
+    log:
+        "results/logs/train/walltime/{seed}.log",
+    benchmark:
+        "results/benchmarks/train/walltime/{seed}.tsv",
+    threads: 1
+    shell:
+        TRAIN_SHELL
+
+
+rule walltime_evaluate:
+    input:
+        **EVALUATION_DATA,
+        walltime_model=WALLTIME_OUTPUTS["model"],
+    output:
+        WALLTIME_EVALUATION,
+    wildcard_constraints:
+        **WALLTIME_WILDCARD,
+    params:
+        settings=config["evaluation"],
+        seed=config["seed"],
+    log:
+        "results/logs/evaluation/walltime/{seed}.log",
+    benchmark:
+        "results/benchmarks/evaluation/walltime/{seed}.tsv",
+    threads: 1
+    script:
+        "../scripts/network_evaluate.py"
 
 
 rule fair_comparison:
     input:
         study=EVALUATION_OUTPUTS["per_trajectory"],
         seeds=[SEED_EVALUATION.format(seed=seed) for seed in EXTRA_SEEDS],
+        walltime=[WALLTIME_EVALUATION.format(seed=seed) for seed in TRAINING_SEEDS],
+        store=MLFLOW_READY,
     output:
         FAIR_COMPARISON,
     params:
         study_seed=TRAINING_SEEDS[0],
         extra_seeds=EXTRA_SEEDS,
+        training_seeds=TRAINING_SEEDS,
         confidence=config["evaluation"]["confidence"],
         samples=ABLATIONS["bootstrap_samples"],
         seed=config["seed"],
@@ -178,13 +253,7 @@ META_ABLATIONS_FIGURE = {
 QUOTED_OVERRIDES = lambda name: " ".join(shlex.quote(o) for o in ABLATION_OVERRIDES[name])
 
 
-# A training seed's model of a TRAIN_OUTPUTS folder (the study's own for its seed); an
-# ablation's starting weights; the table holding a seed's default networks' rows.
-SEED_TRAINED = lambda seed, folder: (
-    TRAIN_OUTPUTS[folder]["model"]
-    if int(seed) == TRAINING_SEEDS[0]
-    else SEED_OUTPUTS[folder]["model"].format(seed=seed)
-)
+# An ablation's starting weights; the table holding a seed's default networks' rows.
 ABLATION_START = lambda wildcards: (
     {}
     if not config["train"]["meta_from_pretrained"]
@@ -271,7 +340,7 @@ rule ablation_evaluate:
         "results/benchmarks/evaluation/ablations/{ablation}/{seed}.tsv",
     threads: 1
     script:
-        "../scripts/ablation_evaluate.py"
+        "../scripts/network_evaluate.py"
 
 
 rule ablations:
@@ -282,11 +351,12 @@ rule ablations:
             for name in ABLATION_OVERRIDES
             for seed in TRAINING_SEEDS
         ],
+        store=MLFLOW_READY,
     output:
         ABLATION_TABLE_FILE,
     params:
         seeds=TRAINING_SEEDS,
-        ablations=list(ABLATION_OVERRIDES),
+        ablations=ABLATION_OVERRIDES,
         confidence=config["evaluation"]["confidence"],
         samples=ABLATIONS["bootstrap_samples"],
         seed=config["seed"],

@@ -424,6 +424,11 @@ properties:
     properties:
       training_seeds: { type: integer, minimum: 1, default: 3 }
       bootstrap_samples: { type: integer, minimum: 100, default: 10000 }
+      walltime_step_cost_ratio:
+        type: number
+        exclusiveMinimum: 0
+        default: 9.3
+        description: a meta-step's time over an ordinary training step's (make bench, maml)
       ablations:
         type: object
         default: {}

@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -36,8 +37,13 @@ from exoadapt.evaluation.forecast import NetworkModel
 from exoadapt.evaluation.recordings import RealTrajectories, manifest_settings, real_trajectories
 from exoadapt.evaluation.report import headline, headline_lines, plot_evaluation, summarise
 from exoadapt.evaluation.run import PER_TRAJECTORY_COLUMNS, evaluate, sorted_table
-from exoadapt.evaluation.seeds import ablation_comparison, fair_comparison
-from exoadapt.evaluation.settings import REAL_PROTOCOL, EvaluationSettings
+from exoadapt.evaluation.seeds import POOLED, ablation_comparison, fair_comparison
+from exoadapt.evaluation.settings import (
+    ADAPTED_METHODS,
+    REAL_PROTOCOL,
+    WALLTIME_METHOD,
+    EvaluationSettings,
+)
 from exoadapt.io import atomic_path, atomic_write_json, atomic_write_with
 from exoadapt.meta.checkpoint import read_model_file
 from exoadapt.model.rollout import VelocityRule
@@ -214,15 +220,17 @@ def _write_scores(rows: pd.DataFrame, path: Path, key: bytes, provenance: dict) 
 
 @dataclass(frozen=True)
 class NetworkFiles:
-    """Rule seed_evaluate's and ablation_evaluate's inputs and their one output: trained
-    networks scored as the study's are, without the untrained baselines."""
+    """Rule seed_evaluate's, ablation_evaluate's and walltime_evaluate's inputs and their
+    one output: trained networks (at least one) scored as the study's are, without the
+    untrained baselines."""
 
     dataset_dir: Path
-    meta_model: Path
+    meta_model: Path | None
     out: Path  # parquet: the per-trajectory rows of the networks given
     pretrain_model: Path | None = None
     matched_model: Path | None = None
     recordings: tuple[ClipFiles, ...] = ()
+    walltime_model: Path | None = None
 
 
 def run_network_evaluation(
@@ -235,9 +243,12 @@ def run_network_evaluation(
             ("meta", files.meta_model),
             ("pretrain", files.pretrain_model),
             ("matched", files.matched_model),
+            ("walltime", files.walltime_model),
         )
         if path is not None
     }
+    if not paths:
+        raise ValueError(f"{files.out}: no trained network to score")
     model_files = {name: read_model_file(path) for name, path in paths.items()}
     inputs = _read_inputs(
         files.dataset_dir, files.recordings, settings, tuple(model_files.values())
@@ -245,12 +256,13 @@ def run_network_evaluation(
     models = {name: NetworkModel.of(m, inputs.velocity) for name, m in model_files.items()}
     rows = evaluate(
         inputs.data,
-        models["meta"],
+        models.get("meta"),
         models.get("pretrain"),
         settings,
         seed,
         matched=models.get("matched"),
         baselines=False,
+        walltime=models.get("walltime"),
     )
     provenance = {
         "dataset_manifest_sha256": sha256_of(inputs.manifest_path),
@@ -272,16 +284,33 @@ def run_fair_comparison(
     confidence: float,
     samples: int,
     seed: int,
+    walltime_tables: Mapping[int, Path] | None = None,
 ) -> pd.DataFrame:
     """Rule fair_comparison: the study's trained networks (its per-trajectory CSV, trained
     with ``study_seed``) and those of every other training seed (rule seed_evaluate's
-    tables) compared over seeds and units (``exoadapt.evaluation.seeds``), to ``out``."""
+    tables) compared over seeds and units (``exoadapt.evaluation.seeds``), to ``out``;
+    with ``walltime_tables`` (rule walltime_evaluate's, one per training seed, all of
+    them) the wall-time-matched baseline too."""
     per_seed = {study_seed: _read_table(study_per_trajectory)}
     for training_seed, path in seed_tables.items():
         if training_seed in per_seed:
             raise ValueError(f"training seed {training_seed} given twice")
         per_seed[training_seed] = _read_table(path)
-    table = fair_comparison(per_seed, confidence, samples, seed)
+    methods = ADAPTED_METHODS
+    if walltime_tables is not None:
+        if set(walltime_tables) != set(per_seed):
+            raise ValueError(
+                f"wall-time-matched networks of seeds {sorted(walltime_tables)}, "
+                f"the comparison's seeds are {sorted(per_seed)}"
+            )
+        for training_seed, path in walltime_tables.items():
+            extra = _read_table(path)
+            per_seed[training_seed] = pd.concat(
+                [per_seed[training_seed], extra[extra["method"] == WALLTIME_METHOD]],
+                ignore_index=True,
+            )
+        methods = (*ADAPTED_METHODS, WALLTIME_METHOD)
+    table = fair_comparison(per_seed, confidence, samples, seed, methods)
     with atomic_path(out) as temporary:
         table.to_csv(temporary, index=False, float_format="%.6g")
     return table
@@ -472,3 +501,62 @@ def track(
         run.finish("FAILED")
         raise
     run.finish()
+
+
+def track_comparison(
+    store_ready: Path,
+    name: str,
+    table: pd.DataFrame,
+    name_column: str,
+    difference_column: str,
+    params: Mapping[str, Mapping[str, str]] | None = None,
+    artifacts: Sequence[Path] = (),
+) -> None:
+    """The MLflow runs of a comparison table (rule fair_comparison's or ablations'): a
+    parent run ``name`` in experiment "evaluation" holding ``artifacts``, and a child per
+    network of ``name_column`` with its rows over every seed as metrics, step = adaptation
+    steps: ``rmse_deg/<protocol>/<horizon>ms``, ``<difference_column>/...`` and the
+    interval's bounds (``..._low``, ``..._high``), each seed's error as
+    ``seed<k>/rmse_deg/...``; ``params``: per network its params (an ablation's
+    overrides)."""
+    from exoadapt.tracking.runs import Store, TrackedRun, provenance_tags
+
+    store = Store.from_sentinel(store_ready)
+    digest = hashlib.sha256(table.to_csv(index=False).encode()).hexdigest()[:16]
+    tags = provenance_tags(digest)
+    parent = TrackedRun(store, "evaluation", name, tags=tags)
+    try:
+        for path in artifacts:
+            parent.log_artifact(path)
+        for network, rows in table.groupby(name_column, sort=False):
+            child = TrackedRun(
+                store,
+                "evaluation",
+                f"{name}/{network}",
+                params=(params or {}).get(network),
+                tags=tags,
+                parent_run_id=parent.run_id,
+            )
+            try:
+                for steps, at_steps in rows.groupby("steps"):
+                    metrics = {}
+                    for row in at_steps.to_dict("records"):
+                        where = f"{row['protocol']}/{row['horizon_ms']}ms"
+                        if row["seed"] != POOLED:
+                            metrics[f"seed{row['seed']}/rmse_deg/{where}"] = row["rmse_deg"]
+                            continue
+                        metrics[f"rmse_deg/{where}"] = row["rmse_deg"]
+                        for suffix in ("", "_low", "_high"):
+                            column = difference_column.replace("_deg", f"{suffix}_deg")
+                            metrics[f"{column}/{where}"] = row[column]
+                    items = [(k, v) for k, v in metrics.items() if np.isfinite(v)]
+                    for start in range(0, len(items), 500):  # MLflow takes 1000 a batch
+                        child.log_metrics(dict(items[start : start + 500]), int(steps))
+            except BaseException:
+                child.finish("FAILED")
+                raise
+            child.finish()
+    except BaseException:
+        parent.finish("FAILED")
+        raise
+    parent.finish()

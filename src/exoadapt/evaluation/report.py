@@ -45,6 +45,7 @@ LABELS = {
     "meta": "meta-learned (MAML)",
     "pretrain_finetune": "pretrain + fine-tune",
     "pretrain_matched_finetune": "pretrain (compute-matched) + fine-tune",
+    "pretrain_walltime_finetune": "pretrain (wall-time-matched) + fine-tune",
     "scratch": "from scratch on the demo",
     "promp": "ProMP conditioning",
     "zero_order_hold": "zero-order hold",

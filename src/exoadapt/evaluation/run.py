@@ -8,7 +8,10 @@ Methods (``METHODS``):
   rates and demonstration;
 - ``pretrain_matched_finetune``: the compute-matched baseline, that network trained on for
   as many further steps as meta-training took from it (rule pretrain_matched), fine-tuned
-  the same way: meta-learning against the same training time spent on ordinary training;
+  the same way: meta-learning against as many steps of ordinary training;
+- ``pretrain_walltime_finetune`` (scored only by target meta_ablations' fair comparison):
+  that network trained on instead for the ordinary steps that take as long as
+  meta-training's steps (rule walltime_pretrain), fine-tuned the same way;
 - ``scratch``: the same network freshly initialised and trained on the demonstration
   alone (``scratch_steps`` Adam steps, full batch, the one-step loss: see
   ``forecast.scratch_parameters``);
@@ -42,7 +45,7 @@ from exoadapt.evaluation.forecast import (
     zero_order_hold,
 )
 from exoadapt.evaluation.primitives import fit_promp
-from exoadapt.evaluation.settings import MATCHED_METHOD, EvaluationSettings
+from exoadapt.evaluation.settings import MATCHED_METHOD, WALLTIME_METHOD, EvaluationSettings
 from exoadapt.model.network import TaskNetwork
 
 log = logging.getLogger(__name__)
@@ -135,14 +138,16 @@ def evaluate(
     seed: int,
     matched: NetworkModel | None = None,
     baselines: bool = True,
+    walltime: NetworkModel | None = None,
 ) -> pd.DataFrame:
     """The per-trajectory table (``PER_TRAJECTORY_COLUMNS``) of every method; with ``meta``
     None, of every method but ``meta`` (rule ``evaluate_baselines``, which needs no
     meta-learned model), with ``pretrain`` None of ``meta`` (and ``matched``) alone. The
     scratch baseline trains the pretrained network's architecture afresh (meta-training's,
     by default). ``matched``: the compute-matched pretrained network, if scored;
-    ``baselines`` False: the networks alone (no scratch, ProMP, hold or velocity rows)."""
-    models = {"meta": meta, "pretrain": pretrain, "matched": matched}
+    ``baselines`` False: the networks alone (no scratch, ProMP, hold or velocity rows);
+    ``walltime``: the wall-time-matched pretrained network, if scored."""
+    models = {"meta": meta, "pretrain": pretrain, "matched": matched, "walltime": walltime}
     if not any(models.values()):
         raise ValueError("evaluate needs at least one of the networks: meta-learned, pretrained")
     for name, model in models.items():
@@ -161,6 +166,7 @@ def evaluate(
             ("meta", meta),
             ("pretrain_finetune", pretrain),
             (MATCHED_METHOD, matched),
+            (WALLTIME_METHOD, walltime),
         )
         if model is not None
     }

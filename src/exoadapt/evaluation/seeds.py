@@ -2,10 +2,10 @@
 
 One training run per method says nothing of how far another run of the same method would
 land: the study's intervals are over evaluation units for one trained network each. Here
-the three networks (meta-learned, pretrained, compute-matched pretrained) are trained once
-per seed of ``training_seeds`` and scored on the same evaluation set (same dataset, same
-demonstrations, same adaptation), and every comparison gets an interval over seeds and
-units both.
+the networks (meta-learned, pretrained, compute-matched pretrained and wall-time-matched
+pretrained) are trained once per seed of ``training_seeds`` and scored on the same
+evaluation set (same dataset, same demonstrations, same adaptation), and every comparison
+gets an interval over seeds and units both.
 
 The interval. Seeds and units are crossed, not nested: every seed's networks are scored on
 the same units. A replicate draws ``S`` seeds and ``U`` units with replacement, each set
@@ -161,18 +161,25 @@ def _table(
 
 
 def fair_comparison(
-    per_seed: Mapping[int, pd.DataFrame], confidence: float, samples: int, seed: int
+    per_seed: Mapping[int, pd.DataFrame],
+    confidence: float,
+    samples: int,
+    seed: int,
+    methods: tuple[str, ...] = ADAPTED_METHODS,
 ) -> pd.DataFrame:
-    """Every adapted method's error per training seed and over all of them, with the paired
-    difference meta minus it (``FAIR_COLUMNS``); ``per_seed``: each seed's per-trajectory
-    rows of the adapted methods (``exoadapt.evaluation.run.PER_TRAJECTORY_COLUMNS``)."""
+    """Every method of ``methods`` (adapted ones, "meta" among them): its error per
+    training seed and over all of them, with the paired difference meta minus it
+    (``FAIR_COLUMNS``); ``per_seed``: each seed's per-trajectory rows of those methods
+    (``exoadapt.evaluation.run.PER_TRAJECTORY_COLUMNS``)."""
     if len(per_seed) < 1:
         raise ValueError("no training seed to compare")
-    rows = _per_seed_rows(per_seed, ADAPTED_METHODS, "")
+    if "meta" not in methods:
+        raise ValueError(f"the fair comparison is against meta; methods {list(methods)}")
+    rows = _per_seed_rows(per_seed, methods, "")
     rng = np.random.default_rng(seed)
     out = []
     for key, scope in rows.groupby(["protocol", "horizon_ms", "steps"]):
-        grids = {method: _unit_grid(scope[scope["method"] == method]) for method in ADAPTED_METHODS}
+        grids = {method: _unit_grid(scope[scope["method"] == method]) for method in methods}
         meta = grids["meta"]
         for method, grid in grids.items():
             if not (grid.index.equals(meta.index) and grid.columns.equals(meta.columns)):
@@ -184,7 +191,7 @@ def fair_comparison(
         "difference_low_deg": "meta_minus_low_deg",
         "difference_high_deg": "meta_minus_high_deg",
     }
-    return _table(out, list(ADAPTED_METHODS), columns)[list(FAIR_COLUMNS)]
+    return _table(out, list(methods), columns)[list(FAIR_COLUMNS)]
 
 
 DEFAULT = "default"  # the ablation column's value for the study's own meta-learned network

@@ -17,6 +17,10 @@ from exoadapt.evaluation.primitives import ProMPSettings
 MATCHED_METHOD = "pretrain_matched_finetune"
 ADAPTED_METHODS = ("meta", "pretrain_finetune", MATCHED_METHOD)
 METHODS = (*ADAPTED_METHODS, "scratch", "promp", "zero_order_hold", "constant_velocity")
+# Beside the compute-matched baseline in the fair comparison (target meta_ablations, not
+# the study's evaluation): the pretrained network trained on for the ordinary steps that
+# cost as much time as meta-training's steps (rule walltime_pretrain), adapted the same way.
+WALLTIME_METHOD = "pretrain_walltime_finetune"
 
 EVALUATION_PROTOCOLS = tuple(p for p in PROTOCOLS if p != "meta_train")
 # The dataset's evaluation protocols and the one on real recordings (evaluation.recordings).

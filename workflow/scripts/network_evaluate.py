@@ -1,4 +1,6 @@
-"""Rule seed_evaluate: one training seed's three networks on the evaluation set."""
+"""Rules seed_evaluate, walltime_evaluate and ablation_evaluate: trained networks (those
+of the rule's inputs meta_model, pretrain_model, matched_model and walltime_model) on the
+evaluation set."""
 
 from pathlib import Path
 
@@ -8,17 +10,20 @@ from exoadapt.runtime import run_rule
 
 
 def main(smk, log):
+    models = {
+        name: Path(path) if (path := smk.input.get(name)) else None
+        for name in ("meta_model", "pretrain_model", "matched_model", "walltime_model")
+    }
     files = NetworkFiles(
         dataset_dir=Path(smk.input.manifest).parent,
-        meta_model=Path(smk.input.meta_model),
         out=Path(smk.output[0]),
-        pretrain_model=Path(smk.input.pretrain_model),
-        matched_model=Path(smk.input.matched_model),
         recordings=recording_files(smk.input.real_motion, smk.input.real_tables),
+        **models,
     )
     settings = EvaluationSettings.from_config(smk.params.settings)
     rows = run_network_evaluation(files, settings, smk.params.seed, threads=smk.threads)
-    log.info("training seed %s: %d per-trajectory rows", smk.wildcards.seed, len(rows))
+    scored = ", ".join(name for name, path in models.items() if path is not None)
+    log.info("%s %s: %d per-trajectory rows", scored, dict(smk.wildcards), len(rows))
 
 
 run_rule(snakemake, main)  # noqa: F821 (injected by Snakemake)
