@@ -1,0 +1,191 @@
+"""Points seen by several calibrated cameras, back in 3D: weighted linear triangulation,
+outlier views dropped, and the check that picks a calibration's reading by reprojection.
+
+Triangulation is the direct linear transform over every view that saw the point: each
+view adds two rows, ``x P3 - P1`` and ``y P3 - P2`` of its normalised camera ``[R | t]``
+on OpenCV-undistorted coordinates, weighted by the detector's confidence, and the point is
+the smallest right singular vector (Hartley and Zisserman, "Multiple View Geometry", 2nd
+ed., section 12.2). OpenCV's own ``cv2.triangulatePoints`` takes two views only, hence
+the few lines here, batched over points. A point with a view that reprojects farther than
+``max_error_px`` loses the one view whose absence fits the rest best and is triangulated
+again, while more than ``min_views`` remain (view dropping, as Pose2Sim does); one that
+still does not fit is not triangulated.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from exoadapt.errors import InputError
+from exoadapt.video.calibration import CameraCalibration
+
+MIN_VIEWS = 2
+
+
+@dataclass(frozen=True)
+class Triangulated:
+    points: np.ndarray  # (N, 3) world, metres; NaN where fewer than min_views agreed
+    used: np.ndarray  # (V, N) bool: the views each point was triangulated from
+    errors_px: np.ndarray  # (V, N) reprojection error in each view that saw it (NaN: unseen)
+
+    @property
+    def views(self) -> np.ndarray:
+        """(N,) how many views agreed on each point."""
+        return self.used.sum(axis=0)
+
+    def used_errors(self) -> np.ndarray:
+        """The reprojection errors of the views each point was triangulated from."""
+        return self.errors_px[self.used]
+
+
+def _normalised(calibration: CameraCalibration, pixels: np.ndarray) -> np.ndarray:
+    return np.stack(
+        [camera.normalised(view) for camera, view in zip(calibration.cameras, pixels, strict=True)]
+    )
+
+
+def _dlt(extrinsics: np.ndarray, normalised: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(N, 3) points from (V, 3, 4) cameras, (V, N, 2) coordinates, (V, N) weights (0:
+    unused); NaN where the system is degenerate."""
+    x, y = normalised[..., 0], normalised[..., 1]
+    rows_x = x[..., None] * extrinsics[:, None, 2, :] - extrinsics[:, None, 0, :]
+    rows_y = y[..., None] * extrinsics[:, None, 2, :] - extrinsics[:, None, 1, :]
+    rows = np.stack([rows_x, rows_y], axis=1) * weights[:, None, :, None]  # (V, 2, N, 4)
+    system = np.nan_to_num(rows).transpose(2, 0, 1, 3).reshape(rows.shape[2], -1, 4)
+    _, _, vt = np.linalg.svd(system)
+    homogeneous = vt[:, -1, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        points = homogeneous[:, :3] / homogeneous[:, 3:]
+    points[np.abs(homogeneous[:, 3]) < 1e-12] = np.nan
+    return points
+
+
+def reprojection_errors(
+    calibration: CameraCalibration, points: np.ndarray, pixels: np.ndarray
+) -> np.ndarray:
+    """(V, N) pixel distance between each view's projection of ``points`` (N, 3) and its
+    ``pixels`` (V, N, 2); NaN where either is missing."""
+    errors = np.full(pixels.shape[:2], np.nan)
+    finite = np.all(np.isfinite(points), axis=-1)
+    for index, camera in enumerate(calibration.cameras):
+        projected = np.full((len(points), 2), np.nan)
+        projected[finite] = camera.project(points[finite])
+        errors[index] = np.linalg.norm(projected - pixels[index], axis=-1)
+    return errors
+
+
+def triangulate(
+    calibration: CameraCalibration,
+    pixels: np.ndarray,
+    weights: np.ndarray | None = None,
+    max_error_px: float = np.inf,
+    min_views: int = MIN_VIEWS,
+) -> Triangulated:
+    """Points from ``pixels`` (V, N, 2), view v by ``calibration.cameras[v]``; NaN pixels
+    or weight 0: not seen. ``weights`` (V, N) default 1. Views past ``max_error_px`` are
+    dropped one at a time, worst first (see the module doc)."""
+    pixels = np.asarray(pixels, dtype=np.float64)
+    views = len(calibration.cameras)
+    if pixels.ndim != 3 or pixels.shape[0] != views or pixels.shape[2] != 2:
+        raise ValueError(f"pixels need shape ({views}, N, 2), got {pixels.shape}")
+    if min_views < MIN_VIEWS:
+        raise ValueError(f"a point needs at least {MIN_VIEWS} views, not {min_views}")
+    weights = np.ones(pixels.shape[:2]) if weights is None else np.asarray(weights, float)
+    if weights.shape != pixels.shape[:2] or np.any(weights < 0):
+        raise ValueError(f"weights need shape {pixels.shape[:2]} and no negative value")
+    seen = np.all(np.isfinite(pixels), axis=-1) & (weights > 0) & np.isfinite(weights)
+    normalised = _normalised(calibration, np.where(seen[..., None], pixels, 0.0))
+    extrinsics = np.stack([camera.extrinsics for camera in calibration.cameras])
+    used = seen.copy()
+    points = np.full((pixels.shape[1], 3), np.nan)
+    todo = used.sum(axis=0) >= min_views
+    errors = np.full(pixels.shape[:2], np.nan)
+    while todo.any():
+        columns = np.flatnonzero(todo)
+        w = np.where(used[:, columns], weights[:, columns], 0.0)
+        points[columns] = _dlt(extrinsics, normalised[:, columns], w)
+        errors[:, columns] = reprojection_errors(calibration, points[columns], pixels[:, columns])
+        in_use = np.where(used[:, columns], errors[:, columns], -np.inf)
+        too_far = in_use.max(axis=0) > max_error_px
+        can_drop = used[:, columns].sum(axis=0) > min_views
+        drop = too_far & can_drop
+        if drop.any():
+            # Leave out the view whose absence fits the others best: a bad view can pull
+            # the point so that another view shows the largest error.
+            dropping = columns[drop]
+            worst_left = np.full((views, len(dropping)), np.inf)
+            for view in range(views):
+                keep = used[:, dropping].copy()
+                keep[view] = False
+                w = np.where(keep, weights[:, dropping], 0.0)
+                trial = _dlt(extrinsics, normalised[:, dropping], w)
+                trial_errors = reprojection_errors(calibration, trial, pixels[:, dropping])
+                left = np.where(keep, trial_errors, -np.inf).max(axis=0)
+                worst_left[view] = np.where(used[view, dropping], left, np.inf)
+            used[np.argmin(worst_left, axis=0), dropping] = False
+        # Past the bound with no view left to drop: not triangulated.
+        failed = columns[too_far & ~can_drop]
+        points[failed] = np.nan
+        used[:, failed] = False
+        todo = np.zeros_like(todo)
+        todo[columns[drop]] = True
+    points[used.sum(axis=0) < min_views] = np.nan
+    used[:, np.isnan(points).any(axis=1)] = False
+    errors = reprojection_errors(calibration, points, np.where(seen[..., None], pixels, np.nan))
+    return Triangulated(points, used, errors)
+
+
+@dataclass(frozen=True)
+class ReadingCheck:
+    interpretation: str
+    median_error_px: float
+    in_front: float  # the fraction of triangulated points in front of every camera
+    points: int
+
+
+def choose_reading(
+    readings: Sequence[CameraCalibration],
+    pixels: np.ndarray,
+    weights: np.ndarray | None = None,
+    max_median_px: float = 20.0,
+    min_in_front: float = 0.95,
+) -> tuple[CameraCalibration, list[ReadingCheck]]:
+    """The reading of a calibration's conventions that the observations support: of those
+    that put at least ``min_in_front`` of the triangulated points in front of every
+    camera, the one with the smallest median reprojection error over every view used
+    (``pixels`` (V, N, 2) of points seen together, as ``triangulate`` takes them). An
+    ``InputError`` naming the file when none has a median within ``max_median_px``."""
+    if not readings:
+        raise ValueError("no readings to choose from")
+    checks, kept = [], []
+    for reading in readings:
+        result = triangulate(reading, pixels, weights)
+        finite = np.all(np.isfinite(result.points), axis=1)
+        if not finite.any():
+            checks.append(ReadingCheck(reading.interpretation, np.inf, 0.0, 0))
+            continue
+        seen = result.points[finite]
+        depths = np.stack([camera.to_camera(seen)[:, 2] for camera in reading.cameras])
+        in_front = float(np.mean(np.all(depths > 0, axis=0)))
+        median = float(np.median(result.used_errors()))
+        checks.append(ReadingCheck(reading.interpretation, median, in_front, int(finite.sum())))
+        if in_front >= min_in_front:
+            kept.append((median, len(kept), reading))
+    source = readings[0].source
+    if not kept:
+        raise InputError(
+            source,
+            f"under no reading of its conventions are the observed points in front of every "
+            f"camera ({', '.join(f'{c.interpretation}: {c.in_front:.0%}' for c in checks)})",
+        )
+    median, _, best = min(kept)
+    if not median <= max_median_px:
+        raise InputError(
+            source,
+            f"the calibration does not fit the videos: median reprojection error "
+            f"{median:.1f} px at best ({best.interpretation}), more than {max_median_px:g} px",
+        )
+    return best, checks
