@@ -264,3 +264,13 @@ def test_help():
     result = run_estimator("--help", timeout=60)
     assert result.returncode == 0
     assert result.stdout.startswith("usage: python -m exoadapt.video.estimate")
+
+
+@needs_pose_env
+def test_a_view_with_nobody_in_it_fails_in_people_mode_too(bad_inputs, tmp_path):
+    video, out = bad_inputs / "gradient.avi", tmp_path / "people.npz"
+    result = run_estimator(video, out, "--people", timeout=120)
+    assert result.returncode == 2
+    last = [line for line in result.stderr.splitlines() if line.strip()][-1]
+    assert str(video) in last and "no person found" in last, last
+    assert not out.exists()

@@ -60,8 +60,10 @@ from exoadapt.video.landmarks import (
     CROP,
     FULL_FRAME,
     NOT_FOUND,
+    PeopleLandmarks,
     VideoLandmarks,
     write_landmarks,
+    write_people,
 )
 from exoadapt.video.tracks import (
     Detection,
@@ -544,6 +546,122 @@ def _look_again(
     return found
 
 
+@dataclass
+class _Scanned:
+    """Pass 1 over a whole video, checked: what every output is made from."""
+
+    video: Video
+    detections: list[Detection]
+    results: list[PoseResult]
+    timestamps: np.ndarray
+    stamp_source: str
+    fps: float
+    tracks: list[Track]
+
+    @property
+    def frame_count(self) -> int:
+        return len(self.timestamps)
+
+
+def _scan_video(
+    video_path: str | Path, models: Models, settings: EstimatorSettings, started: float
+) -> _Scanned:
+    """Open and scan the video; refuse a truncated one, one without a usable frame rate and
+    one with nobody in it (VideoInputError naming the file)."""
+    video = Video(video_path)
+    given = video.given
+    try:
+        detections, results, container_stamps, tracker = _scan(video, models, settings, started)
+    finally:
+        video.close()
+    frame_count = len(container_stamps)
+    # FFmpeg decodes what it can of a cut-off file and only warns; a container that
+    # announced more frames than could be decoded is refused. (Some containers estimate
+    # the count from the duration, hence the small tolerance.)
+    expected = video.container_frames
+    if expected and frame_count < expected - max(2, round(0.02 * expected)):
+        raise VideoInputError(
+            f"{given}: decoded only {frame_count} of the {expected} frames the container "
+            "announces (truncated or corrupt file)"
+        )
+    try:
+        timestamps, stamp_source, fps = _timestamps(container_stamps, video.fps_container)
+    except VideoInputError as error:
+        raise VideoInputError(f"{given}: {error}") from None
+    tracks = tracker.tracks()
+    if not tracks:
+        raise VideoInputError(f"{given}: no person found in {frame_count} frames")
+    return _Scanned(video, detections, results, timestamps, stamp_source, fps, tracks)
+
+
+def _meta(scanned: _Scanned, models: Models, settings: EstimatorSettings) -> dict[str, Any]:
+    import cv2
+
+    video = scanned.video
+    return {
+        "video": {
+            "path": _portable(video.given),
+            "sha256": _sha256(video.path),
+            "fps": scanned.fps,
+            "fps_container": video.fps_container,
+            "width": video.width,
+            "height": video.height,
+            "codec": video.codec,
+            "frame_count": scanned.frame_count,
+            "container_frame_count": video.container_frames,
+            "timestamp_source": scanned.stamp_source,
+        },
+        "estimator": {
+            "name": "mediapipe.solutions.pose",
+            "mediapipe_version": models.version,
+            "opencv_version": cv2.__version__,
+            "model_complexity": MODEL_COMPLEXITY,
+            "smooth_landmarks": False,
+            "face_detector": "mediapipe.solutions.face_detection, model_selection=1",
+            **settings.to_dict(),
+            "pose_calls": models.pose_calls,
+            "face_detector_calls": models.face_calls,
+        },
+        "tracks": [track.summary() for track in scanned.tracks],
+    }
+
+
+@dataclass
+class _PersonArrays:
+    world: np.ndarray
+    image: np.ndarray
+    visibility: np.ndarray
+    box: np.ndarray
+    source_pass: np.ndarray
+
+
+def _person(
+    scanned: _Scanned, track: Track, video_path: str | Path, models: Models, max_gap: int
+) -> tuple[_PersonArrays, int]:
+    """One track's landmarks in every frame (pass 1's, then pass 2's in its gaps), and how
+    many frames pass 2 found."""
+    frames = scanned.frame_count
+    arrays = _PersonArrays(
+        world=np.full((frames, BLAZEPOSE_LANDMARKS, 3), np.nan),
+        image=np.full((frames, BLAZEPOSE_LANDMARKS, 3), np.nan),
+        visibility=np.full((frames, BLAZEPOSE_LANDMARKS), np.nan),
+        box=np.full((frames, 4), np.nan),
+        source_pass=np.full(frames, NOT_FOUND, dtype=np.int8),
+    )
+
+    def put(frame: int, result: PoseResult) -> None:
+        arrays.world[frame], arrays.image[frame] = result.world, result.image
+        arrays.visibility[frame] = result.visibility
+        arrays.box[frame], arrays.source_pass[frame] = result.box, result.source_pass
+
+    for detection in track.detections:
+        put(detection.frame, scanned.results[detection.landmark_index])
+    again = _look_again(video_path, models, track, scanned.detections, frames, max_gap)
+    for frame, result in again.items():
+        put(frame, result)
+    return arrays, len(again)
+
+
 def estimate_video(
     video_path: str | Path,
     out_path: str | Path,
@@ -557,89 +675,26 @@ def estimate_video(
     Raises VideoInputError (message naming the file) for input it refuses; then nothing is
     written.
     """
-    import cv2
-
     rule = rule or TrackRule()
     settings = EstimatorSettings(max_gap_frames, discover_every, max_crops)
     if max_gap_frames < 0 or discover_every < 1 or max_crops < 0:
         raise ValueError(f"bad settings {settings}")
     started = time.perf_counter()
-    video = Video(video_path)
-    given = video.given
     models = Models(settings)
     try:
-        detections, results, container_stamps, tracker = _scan(video, models, settings, started)
-        frame_count = len(container_stamps)
-        # FFmpeg decodes what it can of a cut-off file and only warns; a container that
-        # announced more frames than could be decoded is refused. (Some containers estimate
-        # the count from the duration, hence the small tolerance.)
-        expected = video.container_frames
-        if expected and frame_count < expected - max(2, round(0.02 * expected)):
-            raise VideoInputError(
-                f"{given}: decoded only {frame_count} of the {expected} frames the container "
-                "announces (truncated or corrupt file)"
-            )
-        try:
-            timestamps, stamp_source, fps = _timestamps(container_stamps, video.fps_container)
-        except VideoInputError as error:
-            raise VideoInputError(f"{given}: {error}") from None
-        tracks = tracker.tracks()
-        if not tracks:
-            raise VideoInputError(f"{given}: no person found in {frame_count} frames")
-        chosen = choose_track(tracks, rule, timestamps)
+        scanned = _scan_video(video_path, models, settings, started)
+        given, tracks = scanned.video.given, scanned.tracks
+        chosen = choose_track(tracks, rule, scanned.timestamps)
         if chosen is None:
             raise VideoInputError(
                 f"{given}: no person matches the track rule {rule.to_dict()} "
                 f"({len(tracks)} tracks found)"
             )
-        world = np.full((frame_count, BLAZEPOSE_LANDMARKS, 3), np.nan)
-        image = np.full((frame_count, BLAZEPOSE_LANDMARKS, 3), np.nan)
-        visibility = np.full((frame_count, BLAZEPOSE_LANDMARKS), np.nan)
-        box = np.full((frame_count, 4), np.nan)
-        source_pass = np.full(frame_count, NOT_FOUND, dtype=np.int8)
-
-        def put(frame: int, result: PoseResult) -> None:
-            world[frame], image[frame], visibility[frame] = (
-                result.world,
-                result.image,
-                result.visibility,
-            )
-            box[frame], source_pass[frame] = result.box, result.source_pass
-
-        for detection in chosen.detections:
-            put(detection.frame, results[detection.landmark_index])
-
-        again = _look_again(video_path, models, chosen, detections, frame_count, max_gap_frames)
-        for frame, result in again.items():
-            put(frame, result)
-        pass2_found = len(again)
-
+        person, pass2_found = _person(scanned, chosen, video_path, models, max_gap_frames)
+        source_pass = person.source_pass
         meta = {
-            "video": {
-                "path": _portable(given),
-                "sha256": _sha256(video.path),
-                "fps": fps,
-                "fps_container": video.fps_container,
-                "width": video.width,
-                "height": video.height,
-                "codec": video.codec,
-                "frame_count": frame_count,
-                "container_frame_count": video.container_frames,
-                "timestamp_source": stamp_source,
-            },
-            "estimator": {
-                "name": "mediapipe.solutions.pose",
-                "mediapipe_version": models.version,
-                "opencv_version": cv2.__version__,
-                "model_complexity": MODEL_COMPLEXITY,
-                "smooth_landmarks": False,
-                "face_detector": "mediapipe.solutions.face_detection, model_selection=1",
-                **settings.to_dict(),
-                "pose_calls": models.pose_calls,
-                "face_detector_calls": models.face_calls,
-            },
+            **_meta(scanned, models, settings),
             "track_rule": rule.to_dict(),
-            "tracks": [track.summary() for track in tracks],
             "chosen_track_id": chosen.id,
             "frames_found": {
                 "full_frame": int((source_pass == FULL_FRAME).sum()),
@@ -649,16 +704,17 @@ def estimate_video(
             },
         }
         landmarks = VideoLandmarks(
-            timestamps_s=timestamps,
-            world=world,
-            image=image,
-            visibility=visibility,
-            box=box,
+            timestamps_s=scanned.timestamps,
+            world=person.world,
+            image=person.image,
+            visibility=person.visibility,
+            box=person.box,
             source_pass=source_pass,
             meta=meta,
         )
         write_landmarks(landmarks, out_path)
         wall = time.perf_counter() - started
+        frame_count = scanned.frame_count
         LOG.info(
             "%s: %d frames in %.1f s (%.1f frames/s), %d tracks, followed track %d found in "
             "%d frames (%d full frame, %d crop, %d by pass 2), %.2f pose calls a frame -> %s",
@@ -678,7 +734,61 @@ def estimate_video(
         return landmarks
     finally:
         models.close()
-        video.close()
+
+
+def estimate_people(
+    video_path: str | Path,
+    out_path: str | Path,
+    min_track_frames: int = 10,
+    max_gap_frames: int = 15,
+    discover_every: int = 5,
+    max_crops: int = 2,
+) -> PeopleLandmarks:
+    """Every person's landmarks in a video (each track detected in at least
+    ``min_track_frames`` frames, gaps filled by pass 2 as for the followed person), written
+    atomically: what multi-view association needs from each view."""
+    settings = EstimatorSettings(max_gap_frames, discover_every, max_crops)
+    if max_gap_frames < 0 or discover_every < 1 or max_crops < 0 or min_track_frames < 1:
+        raise ValueError(f"bad settings {settings}, min_track_frames {min_track_frames}")
+    started = time.perf_counter()
+    models = Models(settings)
+    try:
+        scanned = _scan_video(video_path, models, settings, started)
+        kept = [t for t in scanned.tracks if len(t.detections) >= min_track_frames]
+        if not kept:
+            raise VideoInputError(
+                f"{scanned.video.given}: nobody detected in {min_track_frames} frames or more "
+                f"({len(scanned.tracks)} shorter tracks)"
+            )
+        people = [_person(scanned, t, video_path, models, max_gap_frames) for t in kept]
+        stack = lambda name: np.stack([getattr(p, name) for p, _ in people])  # noqa: E731
+        landmarks = PeopleLandmarks(
+            timestamps_s=scanned.timestamps,
+            track_ids=np.array([t.id for t in kept], dtype=np.int32),
+            world=stack("world"),
+            image=stack("image"),
+            visibility=stack("visibility"),
+            box=stack("box"),
+            source_pass=stack("source_pass"),
+            meta={
+                **_meta(scanned, models, settings),
+                "min_track_frames": min_track_frames,
+                "pass2_found": {str(t.id): n for t, (_, n) in zip(kept, people, strict=True)},
+            },
+        )
+        write_people(landmarks, out_path)
+        LOG.info(
+            "%s: %d frames in %.1f s, %d of %d tracks kept -> %s",
+            scanned.video.given,
+            scanned.frame_count,
+            time.perf_counter() - started,
+            len(kept),
+            len(scanned.tracks),
+            out_path,
+        )
+        return landmarks
+    finally:
+        models.close()
 
 
 # --------------------------------------------------------------------------- command line
@@ -756,6 +866,20 @@ def _parser() -> argparse.ArgumentParser:
         help="crop Pose calls per frame (default 2)",
     )
     parser.add_argument(
+        "--people",
+        action="store_true",
+        help="write every person detected in at least --min-track-frames frames (a people "
+        "file for multi-view association) instead of the followed one; the rule, region "
+        "and time window do not apply",
+    )
+    parser.add_argument(
+        "--min-track-frames",
+        type=int,
+        default=10,
+        metavar="N",
+        help="with --people: the fewest frames a person is detected in (default 10)",
+    )
+    parser.add_argument(
         "--verbose",
         action="store_true",
         help="let OpenCV and mediapipe print their own messages",
@@ -772,6 +896,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(error))
     if args.max_gap_frames < 0 or args.discover_every < 1 or args.max_crops < 0:
         parser.error("--max-gap-frames and --max-crops must be >= 0, --discover-every >= 1")
+    if args.min_track_frames < 1:
+        parser.error("--min-track-frames must be >= 1")
     with _native_stderr_captured(not args.verbose) as stream:
         handler = logging.StreamHandler(stream)
         handler.setFormatter(logging.Formatter("estimate: %(message)s"))
@@ -779,14 +905,24 @@ def main(argv: list[str] | None = None) -> int:
         LOG.setLevel(logging.INFO)
         LOG.propagate = False
         try:
-            estimate_video(
-                args.video,
-                args.out,
-                rule,
-                max_gap_frames=args.max_gap_frames,
-                discover_every=args.discover_every,
-                max_crops=args.max_crops,
-            )
+            if args.people:
+                estimate_people(
+                    args.video,
+                    args.out,
+                    min_track_frames=args.min_track_frames,
+                    max_gap_frames=args.max_gap_frames,
+                    discover_every=args.discover_every,
+                    max_crops=args.max_crops,
+                )
+            else:
+                estimate_video(
+                    args.video,
+                    args.out,
+                    rule,
+                    max_gap_frames=args.max_gap_frames,
+                    discover_every=args.discover_every,
+                    max_crops=args.max_crops,
+                )
         except VideoInputError as error:
             LOG.error("error: %s", error)
             return 2

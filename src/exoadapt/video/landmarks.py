@@ -1,4 +1,6 @@
-"""The pose estimator's output for one video: results/video/{clip}/landmarks.npz.
+"""The pose estimator's output for one video: results/video/{clip}/landmarks.npz (the
+person followed, ``VideoLandmarks``) or, with ``estimate --people``, every person it
+tracked (``PeopleLandmarks``: the same arrays with a leading person axis, and track_ids).
 
 Written by the estimator in the pose environment, read by the main environment; numpy and
 the standard library only. One row per decoded video frame; the landmarks are those of the
@@ -93,20 +95,90 @@ def check_landmarks(landmarks: VideoLandmarks, source: str | Path) -> None:
 def write_landmarks(landmarks: VideoLandmarks, path: str | Path) -> None:
     """Write atomically with reproducible bytes (fixed member timestamps, no pickles)."""
     check_landmarks(landmarks, path)
+    meta = json.dumps({"format_version": FORMAT_VERSION, **landmarks.meta}, sort_keys=True)
+    _write_arrays(
+        Path(path),
+        {
+            "timestamps_s": landmarks.timestamps_s.astype(np.float64),
+            "world": landmarks.world.astype(np.float32),
+            "image": landmarks.image.astype(np.float32),
+            "visibility": landmarks.visibility.astype(np.float32),
+            "box": landmarks.box.astype(np.float32),
+            "source_pass": landmarks.source_pass.astype(np.int8),
+            "meta": np.array(meta),
+        },
+    )
+
+
+def read_landmarks(path: str | Path) -> VideoLandmarks:
     path = Path(path)
+    names = ("timestamps_s", "world", "image", "visibility", "box", "source_pass", "meta")
+    arrays, meta = _read_arrays(path, names)
+    landmarks = VideoLandmarks(
+        timestamps_s=arrays["timestamps_s"],
+        world=arrays["world"],
+        image=arrays["image"],
+        visibility=arrays["visibility"],
+        box=arrays["box"],
+        source_pass=arrays["source_pass"],
+        meta=meta,
+    )
+    check_landmarks(landmarks, path)
+    return landmarks
+
+
+# ------------------------------------------------------------------ every person of a video
+
+
+@dataclass(frozen=True)
+class PeopleLandmarks:
+    """Every person the estimator tracked in one video (``estimate --people``): the arrays
+    of ``VideoLandmarks`` with a leading person axis, one per track in ``track_ids``."""
+
+    timestamps_s: np.ndarray  # (T,)
+    track_ids: np.ndarray  # (P,)
+    world: np.ndarray  # (P, T, 33, 3)
+    image: np.ndarray  # (P, T, 33, 3)
+    visibility: np.ndarray  # (P, T, 33)
+    box: np.ndarray  # (P, T, 4)
+    source_pass: np.ndarray  # (P, T)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def people(self) -> int:
+        return int(self.track_ids.shape[0])
+
+    def person(self, index: int) -> VideoLandmarks:
+        return VideoLandmarks(
+            timestamps_s=self.timestamps_s,
+            world=self.world[index],
+            image=self.image[index],
+            visibility=self.visibility[index],
+            box=self.box[index],
+            source_pass=self.source_pass[index],
+            meta={**self.meta, "chosen_track_id": int(self.track_ids[index])},
+        )
+
+
+PEOPLE_ARRAYS = ("timestamps_s", "track_ids", "world", "image", "visibility", "box",
+                 "source_pass", "meta")  # fmt: skip
+
+
+def check_people(people: PeopleLandmarks, source: str | Path) -> None:
+    if people.track_ids.ndim != 1 or people.people < 1:
+        raise LandmarksError(f"{source}: track_ids must list at least one person")
+    if len(set(people.track_ids.tolist())) != people.people:
+        raise LandmarksError(f"{source}: a track id is listed twice")
+    for name in ("world", "image", "visibility", "box", "source_pass"):
+        if getattr(people, name).shape[0] != people.people:
+            raise LandmarksError(f"{source}: {name} must have one entry per person")
+    for index in range(people.people):
+        check_landmarks(people.person(index), f"{source} (track {people.track_ids[index]})")
+
+
+def _write_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(f".{path.name}.part")
-    arrays = {
-        "timestamps_s": landmarks.timestamps_s.astype(np.float64),
-        "world": landmarks.world.astype(np.float32),
-        "image": landmarks.image.astype(np.float32),
-        "visibility": landmarks.visibility.astype(np.float32),
-        "box": landmarks.box.astype(np.float32),
-        "source_pass": landmarks.source_pass.astype(np.int8),
-        "meta": np.array(
-            json.dumps({"format_version": FORMAT_VERSION, **landmarks.meta}, sort_keys=True)
-        ),
-    }
     try:
         with zipfile.ZipFile(temporary, "w", compression=zipfile.ZIP_DEFLATED) as archive:
             for name, array in arrays.items():
@@ -119,8 +191,7 @@ def write_landmarks(landmarks: VideoLandmarks, path: str | Path) -> None:
         temporary.unlink(missing_ok=True)
 
 
-def read_landmarks(path: str | Path) -> VideoLandmarks:
-    path = Path(path)
+def _read_arrays(path: Path, names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], dict]:
     try:
         with np.load(path, allow_pickle=False) as archive:
             arrays = {name: archive[name] for name in archive.files}
@@ -128,7 +199,6 @@ def read_landmarks(path: str | Path) -> VideoLandmarks:
         raise LandmarksError(f"{path}: file not found") from None
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
         raise LandmarksError(f"{path}: not a readable landmarks file ({error})") from None
-    names = ("timestamps_s", "world", "image", "visibility", "box", "source_pass", "meta")
     missing = [name for name in names if name not in arrays]
     if missing:
         raise LandmarksError(f"{path}: missing arrays {missing}")
@@ -140,14 +210,33 @@ def read_landmarks(path: str | Path) -> VideoLandmarks:
         raise LandmarksError(f"{path}: meta must be a JSON object")
     if meta.pop("format_version", None) != FORMAT_VERSION:
         raise LandmarksError(f"{path}: unsupported format version")
-    landmarks = VideoLandmarks(
-        timestamps_s=arrays["timestamps_s"],
-        world=arrays["world"],
-        image=arrays["image"],
-        visibility=arrays["visibility"],
-        box=arrays["box"],
-        source_pass=arrays["source_pass"],
-        meta=meta,
+    return arrays, meta
+
+
+def write_people(people: PeopleLandmarks, path: str | Path) -> None:
+    """Write atomically with reproducible bytes, as ``write_landmarks``."""
+    check_people(people, path)
+    meta = json.dumps({"format_version": FORMAT_VERSION, **people.meta}, sort_keys=True)
+    _write_arrays(
+        Path(path),
+        {
+            "timestamps_s": people.timestamps_s.astype(np.float64),
+            "track_ids": people.track_ids.astype(np.int32),
+            "world": people.world.astype(np.float32),
+            "image": people.image.astype(np.float32),
+            "visibility": people.visibility.astype(np.float32),
+            "box": people.box.astype(np.float32),
+            "source_pass": people.source_pass.astype(np.int8),
+            "meta": np.array(meta),
+        },
     )
-    check_landmarks(landmarks, path)
-    return landmarks
+
+
+def read_people(path: str | Path) -> PeopleLandmarks:
+    path = Path(path)
+    arrays, meta = _read_arrays(path, PEOPLE_ARRAYS)
+    people = PeopleLandmarks(
+        **{name: arrays[name] for name in PEOPLE_ARRAYS if name != "meta"}, meta=meta
+    )
+    check_people(people, path)
+    return people

@@ -146,6 +146,54 @@ class ReadingCheck:
     points: int
 
 
+def check_reading(
+    reading: CameraCalibration, pixels: np.ndarray, weights: np.ndarray | None = None
+) -> ReadingCheck:
+    """How well points seen together (``pixels`` (V, N, 2), as ``triangulate`` takes them)
+    fit ``reading``: the median reprojection error over every view used and the share of
+    points in front of every camera."""
+    result = triangulate(reading, pixels, weights)
+    finite = np.all(np.isfinite(result.points), axis=1)
+    if not finite.any():
+        return ReadingCheck(reading.interpretation, np.inf, 0.0, 0)
+    seen = result.points[finite]
+    depths = np.stack([camera.to_camera(seen)[:, 2] for camera in reading.cameras])
+    in_front = float(np.mean(np.all(depths > 0, axis=0)))
+    median = float(np.median(result.used_errors()))
+    return ReadingCheck(reading.interpretation, median, in_front, int(finite.sum()))
+
+
+def best_reading(
+    readings: Sequence[CameraCalibration],
+    checks: Sequence[ReadingCheck],
+    max_median_px: float = 20.0,
+    min_in_front: float = 0.95,
+) -> int:
+    """The index of the reading to keep: of those with at least ``min_in_front`` of the
+    points in front of every camera, the smallest median reprojection error (the first of
+    equals). An ``InputError`` naming the file when none has a median within
+    ``max_median_px``."""
+    if not readings or len(readings) != len(checks):
+        raise ValueError("one check per reading, at least one")
+    source = readings[0].source
+    kept = [(c.median_error_px, i) for i, c in enumerate(checks) if c.in_front >= min_in_front]
+    if not kept:
+        raise InputError(
+            source,
+            f"under no reading of its conventions are the observed points in front of every "
+            f"camera ({', '.join(f'{c.interpretation}: {c.in_front:.0%}' for c in checks)})",
+        )
+    median, index = min(kept)
+    if not median <= max_median_px:
+        raise InputError(
+            source,
+            f"the calibration does not fit the videos: median reprojection error "
+            f"{median:.1f} px at best ({readings[index].interpretation}), more than "
+            f"{max_median_px:g} px",
+        )
+    return index
+
+
 def choose_reading(
     readings: Sequence[CameraCalibration],
     pixels: np.ndarray,
@@ -153,39 +201,9 @@ def choose_reading(
     max_median_px: float = 20.0,
     min_in_front: float = 0.95,
 ) -> tuple[CameraCalibration, list[ReadingCheck]]:
-    """The reading of a calibration's conventions that the observations support: of those
-    that put at least ``min_in_front`` of the triangulated points in front of every
-    camera, the one with the smallest median reprojection error over every view used
-    (``pixels`` (V, N, 2) of points seen together, as ``triangulate`` takes them). An
-    ``InputError`` naming the file when none has a median within ``max_median_px``."""
+    """The reading of a calibration's conventions that the observations ``pixels`` (V, N,
+    2) of points seen together support (``best_reading``), and every reading's check."""
     if not readings:
         raise ValueError("no readings to choose from")
-    checks, kept = [], []
-    for reading in readings:
-        result = triangulate(reading, pixels, weights)
-        finite = np.all(np.isfinite(result.points), axis=1)
-        if not finite.any():
-            checks.append(ReadingCheck(reading.interpretation, np.inf, 0.0, 0))
-            continue
-        seen = result.points[finite]
-        depths = np.stack([camera.to_camera(seen)[:, 2] for camera in reading.cameras])
-        in_front = float(np.mean(np.all(depths > 0, axis=0)))
-        median = float(np.median(result.used_errors()))
-        checks.append(ReadingCheck(reading.interpretation, median, in_front, int(finite.sum())))
-        if in_front >= min_in_front:
-            kept.append((median, len(kept), reading))
-    source = readings[0].source
-    if not kept:
-        raise InputError(
-            source,
-            f"under no reading of its conventions are the observed points in front of every "
-            f"camera ({', '.join(f'{c.interpretation}: {c.in_front:.0%}' for c in checks)})",
-        )
-    median, _, best = min(kept)
-    if not median <= max_median_px:
-        raise InputError(
-            source,
-            f"the calibration does not fit the videos: median reprojection error "
-            f"{median:.1f} px at best ({best.interpretation}), more than {max_median_px:g} px",
-        )
-    return best, checks
+    checks = [check_reading(reading, pixels, weights) for reading in readings]
+    return readings[best_reading(readings, checks, max_median_px, min_in_front)], checks

@@ -1,0 +1,134 @@
+"""Every person of each view (``estimate --people``) and their reconstruction across the
+calibrated views of the Pose2Sim multi-person demo (exoadapt.video.multiview).
+
+The four videos are estimated once per test session (about a minute on two cores)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from conftest import run_estimator
+from exoadapt.errors import InputError
+from exoadapt.paths import REPO_ROOT
+from exoadapt.video.calibration import read_calibration
+from exoadapt.video.landmarks import read_people
+from exoadapt.video.multiview import (
+    MIRRORED,
+    MultiviewSettings,
+    View,
+    check_views,
+    reconstruct,
+)
+
+DEMO = REPO_ROOT / "resources" / "video_pose2sim_multiperson"
+CAMERAS = ("cam01", "cam02", "cam03", "cam04")
+QCA = DEMO / "calibration" / "Calib.qca.txt"
+
+
+@pytest.fixture(scope="session")
+def demo_people(tmp_path_factory) -> dict[str, object]:
+    folder = tmp_path_factory.mktemp("multiview")
+    people = {}
+    for camera in CAMERAS:
+        out = folder / f"{camera}.npz"
+        result = run_estimator(DEMO / "videos" / f"{camera}.mp4", out, "--people")
+        assert result.returncode == 0, result.stderr[-2000:]
+        people[camera] = read_people(out)
+    return people
+
+
+@pytest.fixture(scope="session")
+def demo_views(demo_people) -> list[View]:
+    return [View(f"{camera}.npz", camera, demo_people[camera]) for camera in CAMERAS]
+
+
+@pytest.fixture(scope="session")
+def demo(demo_views):
+    return reconstruct(demo_views, read_calibration(QCA))
+
+
+def test_every_person_of_a_view_is_kept(demo_people):
+    for camera, people in demo_people.items():
+        assert people.people >= 2, camera  # the man and the woman, in every view
+        found = (people.source_pass != 0).sum(axis=1)
+        assert sorted(found)[-2] >= 60, (camera, found)
+        assert people.timestamps_s.shape == (100,) and people.meta["video"]["fps"] == 60.0
+        one = people.person(0)
+        assert one.meta["chosen_track_id"] == int(people.track_ids[0])
+
+
+def test_both_people_are_found_in_every_view_under_the_upright_reading(demo):
+    assert demo.calibration.interpretation == "R world -> camera, y and z flipped"
+    assert len(demo.people) == 2
+    for person in demo.people:
+        assert all(len(tracks) == 1 for tracks in person.tracks), person.tracks
+    # No track is both people's.
+    first, second = (person.tracks for person in demo.people)
+    assert all(a != b for a, b in zip(first, second, strict=True))
+    # Shoulders and hips triangulated (two views or more within the view-dropping bound)
+    # in most frames: the woman in all 100, the man, who balances with his arms out and is
+    # hidden behind her in one view, in 79 when this was written.
+    woman, man = demo.people
+    for person, share in ((woman, 0.95), (man, 0.75)):
+        body = person.points[:, [11, 12, 23, 24]]
+        assert np.isfinite(body).all(axis=(1, 2)).mean() >= share
+
+
+def test_the_triangulated_points_reproject_onto_the_keypoints(demo):
+    """Median and 95th percentile of the reprojection error over every body landmark and
+    view used: 5.6 and 12.8 px for both people when this was written (2026-12-21), on
+    1088 x 1920 images where the people stand 700 to 1400 px tall."""
+    for person in demo.people:
+        errors = person.used_errors()
+        assert np.median(errors) < 8.0
+        assert np.percentile(errors, 95) < 15.0  # the view-dropping bound
+        assert (person.views_used[person.views_used > 0] >= 2).all()
+    other = {check.interpretation: check for check in demo.reading_checks}
+    best = other[demo.calibration.interpretation].median_error_px
+    assert all(
+        c.median_error_px > best for n, c in other.items() if n != demo.calibration.interpretation
+    )
+
+
+def test_left_and_right_mirror_into_each_other():
+    assert MIRRORED[11] == 12 and MIRRORED[12] == 11 and MIRRORED[0] == 0
+    assert sorted(MIRRORED) == list(range(33))
+    assert [MIRRORED[j] for j in MIRRORED] == list(range(33))
+
+
+def test_views_that_do_not_line_up_are_refused(demo_views):
+    readings = read_calibration(QCA)
+    shorter = replace(
+        demo_views[1],
+        people=replace(
+            demo_views[1].people,
+            timestamps_s=demo_views[1].people.timestamps_s[:90],
+            world=demo_views[1].people.world[:, :90],
+            image=demo_views[1].people.image[:, :90],
+            visibility=demo_views[1].people.visibility[:, :90],
+            box=demo_views[1].people.box[:, :90],
+            source_pass=demo_views[1].people.source_pass[:, :90],
+        ),
+    )
+    with pytest.raises(InputError, match=r"cam02\.npz: 90 frames, cam01\.npz has 100"):
+        check_views([demo_views[0], shorter], readings[0])
+    with pytest.raises(InputError, match=r"Calib\.qca\.txt: no camera \['cam07'\]"):
+        reconstruct([demo_views[0], replace(demo_views[1], camera="cam07")], readings)
+    with pytest.raises(InputError, match="at least 2 views"):
+        check_views(demo_views[:1], readings[0])
+
+
+def test_videos_given_to_the_wrong_cameras_do_not_fit_the_calibration(demo_views):
+    swapped = [replace(view, camera=camera) for view, camera in
+               zip(demo_views, ("cam02", "cam01", "cam03", "cam04"), strict=True)]  # fmt: skip
+    with pytest.raises(InputError, match=r"Calib\.qca\.txt: the calibration does not fit"):
+        reconstruct(swapped, read_calibration(QCA))
+
+
+def test_a_strict_association_leaves_nobody_to_reconstruct(demo_views):
+    strict = MultiviewSettings(max_epipolar_fraction=1e-6)
+    with pytest.raises(InputError, match="no person is seen in 2 of the views"):
+        reconstruct(demo_views, read_calibration(QCA), strict)
