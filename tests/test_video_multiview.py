@@ -12,6 +12,7 @@ import pytest
 
 from conftest import run_estimator
 from exoadapt.errors import InputError
+from exoadapt.motion.clip import ClipMeta
 from exoadapt.paths import REPO_ROOT
 from exoadapt.video.calibration import read_calibration
 from exoadapt.video.landmarks import read_people
@@ -22,6 +23,16 @@ from exoadapt.video.multiview import (
     check_views,
     reconstruct,
 )
+from exoadapt.video.multiview_clip import (
+    BONES,
+    NEEDED_LANDMARKS,
+    TemporalSettings,
+    bridge_landmarks,
+    drop_outliers,
+    multiview_to_clip,
+    up_rotation,
+)
+from exoadapt.video.to_smpl import VideoSettings
 
 DEMO = REPO_ROOT / "resources" / "video_pose2sim_multiperson"
 CAMERAS = ("cam01", "cam02", "cam03", "cam04")
@@ -132,3 +143,67 @@ def test_a_strict_association_leaves_nobody_to_reconstruct(demo_views):
     strict = MultiviewSettings(max_epipolar_fraction=1e-6)
     with pytest.raises(InputError, match="no person is seen in 2 of the views"):
         reconstruct(demo_views, read_calibration(QCA), strict)
+
+
+# --------------------------------------------------------------------------- to a clip
+
+
+def test_a_spike_in_time_is_an_outlier_and_a_slow_drift_is_not():
+    t = np.arange(60) / 60.0
+    points = np.zeros((60, 2, 3))
+    points[:, 0, 0] = 0.5 * t  # walking slowly
+    points[:, 1, 2] = 1.0 + 0.05 * np.sin(2 * np.pi * t)
+    points[30, 1] += [0.0, 0.2, 0.0]  # one wrong two-view point, 20 cm off
+    points[10, 0] = np.nan
+    outliers = drop_outliers(points, 7, TemporalSettings())
+    assert outliers.sum() == 1 and outliers[30, 1]
+
+
+def test_short_gaps_are_bridged_and_long_ones_kept():
+    points = np.tile(np.arange(20.0)[:, None, None], (1, 1, 3))
+    confidence = np.ones((20, 1))
+    points[3:5] = np.nan  # 2 frames
+    points[8:16] = np.nan  # 8 frames
+    bridged, weight = bridge_landmarks(points, confidence, max_gap=3)
+    np.testing.assert_allclose(bridged[3:5, 0, 0], [3.0, 4.0])
+    assert np.isnan(bridged[8:16]).all() and weight[3, 0] == 0.5
+
+
+def test_up_is_the_world_axis_along_the_body(demo):
+    woman = demo.people[0]
+    found = np.isfinite(woman.points[:, NEEDED_LANDMARKS]).all(axis=(1, 2))
+    rotation = up_rotation(woman.points, found, "demo")
+    np.testing.assert_allclose(rotation[1], [0, 0, 1])  # QTM's world: z up
+    assert np.linalg.det(rotation) == pytest.approx(1.0)
+    lying = woman.points[:, :, [1, 2, 0]]  # the same person in a world with y along the body
+    np.testing.assert_allclose(up_rotation(lying, found, "demo")[1], [0, 1, 0])
+    with pytest.raises(InputError, match="demo: no upright person"):
+        up_rotation(np.zeros_like(woman.points), found, "demo")
+
+
+def test_each_person_becomes_a_clip_with_its_bone_lengths_checked(demo):
+    for k, person in enumerate(demo.people):
+        clip = multiview_to_clip(
+            person,
+            demo.fps,
+            VideoSettings(),
+            TemporalSettings(),
+            source="demo",
+            meta=ClipMeta("multiview", f"P{k}", task=None),
+        )
+        assert clip.meta.source_format == "multiview" and clip.frame_count == 100
+        found = clip.confidence.max(axis=1) > 0
+        assert found.mean() >= 0.8 and np.isfinite(clip.joints[found]).all()
+        assert set(clip.meta.extra["bone_length_cv"]) == set(BONES)
+        # Standing on the floor of the calibrated world: pelvis about a metre above it.
+        assert 0.6 < np.nanmedian(clip.joints[found, 0, 1]) < 1.2
+    woman = multiview_to_clip(
+        demo.people[0], demo.fps, VideoSettings(), TemporalSettings(),
+        source="demo", meta=ClipMeta("multiview", "P0"),
+    )  # fmt: skip
+    # She stands still: her legs keep their lengths within 6 % (2 to 5 % when written);
+    # the arms that move are farther off (up to 14 %), the man's more (issue 22's note).
+    legs = {
+        k: v for k, v in woman.meta.extra["bone_length_cv"].items() if "thigh" in k or "shank" in k
+    }
+    assert max(legs.values()) < 0.06, legs

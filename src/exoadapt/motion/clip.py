@@ -21,7 +21,9 @@ from exoadapt.io import load_npz_arrays, write_npz
 from exoadapt.motion.skeleton import JOINT_COUNT, JOINT_NAMES
 
 FORMAT_VERSION = 1
-SOURCE_FORMATS = ("synthetic", "bvh", "asf_amc", "c3d", "amass", "video", "smpl_import")
+SOURCE_FORMATS = (
+    "synthetic", "bvh", "asf_amc", "c3d", "amass", "video", "multiview", "smpl_import",
+)  # fmt: skip
 NUMERIC_KINDS = "fiu"  # float, signed and unsigned integer dtypes
 
 

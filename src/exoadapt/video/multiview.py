@@ -36,6 +36,7 @@ from exoadapt.video.triangulation import ReadingCheck, best_reading, check_readi
 # Landmarks that associate and that check the calibration: the body's, not the face's
 # (ten face landmarks within a few centimetres would outweigh the limbs).
 BODY_LANDMARKS = (0, 11, 12, 13, 14, 15, 16, 23, 24, 25, 26, 27, 28)
+MAX_MIRROR_SEARCH_VIEWS = 8
 # Each landmark's mirror image (left <-> right): BlazePose sometimes labels a person's sides
 # the other way round in one view, a person seen from behind most of all.
 MIRRORED = tuple(
@@ -358,38 +359,54 @@ def mirror_sides(
     visibility: np.ndarray,
     settings: MultiviewSettings,
 ) -> np.ndarray:
-    """(V, T) True where a view's detection has the person's sides the wrong way round:
-    its body landmarks fit the point triangulated from the other views better mirrored
-    (left and right exchanged) than as labelled. Decided only where at least
-    ``min_views`` other views saw the person."""
+    """(V, T) True where a view's detection has the person's sides the wrong way round.
+    Per frame every combination of views mirrored (left and right exchanged) is tried on
+    the body landmarks, and the one whose triangulation reprojects best (median error) is
+    kept; of two that fit equally, the one that mirrors fewer views (mirroring every view
+    fits exactly as well and only exchanges the labels). Beyond
+    ``MAX_MIRROR_SEARCH_VIEWS`` views, one view mirrored at a time."""
     views, frames = pixels.shape[:2]
     body = list(BODY_LANDMARKS)
     mirrored_body = [MIRRORED[j] for j in body]
-    flips = np.zeros((views, frames), dtype=bool)
-    if views <= settings.min_views:
-        return flips
-    for v in range(views):
-        others = [w for w in range(views) if w != v]
-        subset = calibration.subset([calibration.names[w] for w in others])
-        result = triangulate(
-            subset,
-            pixels[others][:, :, body].reshape(len(others), -1, 2),
-            visibility[others][:, :, body].reshape(len(others), -1),
-            max_error_px=settings.max_reprojection_px,
-            min_views=settings.min_views,
+    if views <= MAX_MIRROR_SEARCH_VIEWS:
+        combinations = np.array(
+            [[(code >> v) & 1 for v in range(views)] for code in range(2**views)], dtype=bool
         )
-        points = result.points.reshape(frames, len(body), 3)
-        camera = calibration.cameras[v]
-        finite = np.isfinite(points).all(axis=-1)
-        projected = np.full((frames, len(body), 2), np.nan)
-        projected[finite] = camera.project(points[finite])
-        as_labelled = np.linalg.norm(projected - pixels[v][:, body], axis=-1)
-        swapped = np.linalg.norm(projected - pixels[v][:, mirrored_body], axis=-1)
-        comparable = np.isfinite(as_labelled) & np.isfinite(swapped)
-        for frame in np.flatnonzero(comparable.sum(axis=1) >= len(body) // 2):
-            both = comparable[frame]
-            labelled = np.median(as_labelled[frame, both])
-            flips[v, frame] = np.median(swapped[frame, both]) < labelled
+    else:  # 2^V combinations would be too many: one view mirrored at a time
+        combinations = np.vstack([np.zeros((1, views), dtype=bool), np.eye(views, dtype=bool)])
+    combinations = combinations[np.argsort(combinations.sum(axis=1), kind="stable")]
+    seen = np.isfinite(pixels[:, :, body]).all(axis=-1).any(axis=-1)  # (V, T)
+    flips = np.zeros((views, frames), dtype=bool)
+    for frame in np.flatnonzero(seen.sum(axis=0) >= settings.min_views):
+        trial_pixels = np.stack(
+            [
+                np.where(
+                    combo[:, None, None], pixels[:, frame, mirrored_body], pixels[:, frame, body]
+                )
+                for combo in combinations
+            ],
+            axis=1,
+        ).reshape(views, -1, 2)
+        trial_weights = np.stack(
+            [
+                np.where(
+                    combo[:, None], visibility[:, frame, mirrored_body], visibility[:, frame, body]
+                )
+                for combo in combinations
+            ],
+            axis=1,
+        ).reshape(views, -1)
+        result = triangulate(calibration, trial_pixels, trial_weights)
+        errors = result.errors_px.reshape(views, len(combinations), len(body))
+        with np.errstate(invalid="ignore"):
+            scores = np.array(
+                [
+                    np.median(e[np.isfinite(e)]) if np.isfinite(e).any() else np.inf
+                    for e in errors.transpose(1, 0, 2)
+                ]
+            )
+        best = int(np.argmin(scores))  # the first of equals mirrors the fewest views
+        flips[:, frame] = combinations[best] & seen[:, frame]
     return flips
 
 
