@@ -42,6 +42,18 @@ video:
     # a walker crosses the lower part of the picture from about 1.3 s. Follow the man: the
     # largest person whose box centre stays in the upper middle of the picture.
     - { clip: sports2d_demo, path: resources/video_sports2d/demo.mp4, performer: sports2d_jumper, follow: { rule: largest, region: [0.1, 0.0, 0.7, 0.55] } }
+  # Synchronised calibrated views, triangulated (target `multiview`; not in `all` yet).
+  # Pose2Sim's multi-person demo: four views of a man balancing on a force platform and a
+  # woman standing beside it, by the lab's origin. Follow the man: the person nearest the
+  # platform's middle, 1 m along -x from the origin (where his hips are, median -1.06,
+  # -0.10, 0.89 m; hers 0.16, -0.42, 0.67 m).
+  multiview:
+    - clip: pose2sim_balance
+      videos: [resources/video_pose2sim_multiperson/videos/cam01.mp4, resources/video_pose2sim_multiperson/videos/cam02.mp4, resources/video_pose2sim_multiperson/videos/cam03.mp4, resources/video_pose2sim_multiperson/videos/cam04.mp4]
+      calibration: resources/video_pose2sim_multiperson/calibration/Calib.qca.txt
+      cameras: [cam01, cam02, cam03, cam04]
+      performer: pose2sim_man
+      follow: { rule: central, point: [-1.0, 0.0, 0.9] }
 
 # Retargeting onto each performer's MuJoCo model, then elbow angle and velocity.
 retarget:

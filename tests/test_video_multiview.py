@@ -32,6 +32,8 @@ from exoadapt.video.multiview_clip import (
     multiview_to_clip,
     up_rotation,
 )
+from exoadapt.video.multiview_run import aligned_views, choose_person
+from exoadapt.video.sources import multiview_sources
 from exoadapt.video.to_smpl import VideoSettings
 
 DEMO = REPO_ROOT / "resources" / "video_pose2sim_multiperson"
@@ -207,3 +209,65 @@ def test_each_person_becomes_a_clip_with_its_bone_lengths_checked(demo):
         k: v for k, v in woman.meta.extra["bone_length_cv"].items() if "thigh" in k or "shank" in k
     }
     assert max(legs.values()) < 0.06, legs
+
+
+# --------------------------------------------------------------------------- config and rule
+
+ENTRY = {
+    "clip": "demo",
+    "videos": [f"resources/video_pose2sim_multiperson/videos/{c}.mp4" for c in CAMERAS],
+    "calibration": "resources/video_pose2sim_multiperson/calibration/Calib.qca.txt",
+    "cameras": list(CAMERAS),
+    "performer": "man",
+}
+
+
+def test_a_multiview_entry_is_read_and_checked():
+    (source,) = multiview_sources([ENTRY], REPO_ROOT, ["wave"], "config.yaml")
+    assert source.output == "results/motion/multiview/demo.npz"
+    assert source.video("cam03").name == "cam03.mp4" and source.follow == "most_seen"
+    assert source.people_file("cam02") == "results/video/multiview/demo/cam02.people.npz"
+    bad = [
+        ({"cameras": list(CAMERAS[:3])}, r"multiview\[0\]\.cameras: 4 videos but 3 cameras"),
+        ({"cameras": ["cam01"] * 4}, "a camera named twice"),
+        ({"videos": ENTRY["videos"][:1], "cameras": ["cam01"]}, "needs at least 2 videos"),
+        ({"task": "juggling"}, r"\.task: unknown task 'juggling'"),
+        ({"follow": {"rule": "tallest"}}, r"\.follow: rule 'tallest'"),
+        ({"offsets_frames": [0, 1]}, r"\.offsets_frames: needs one frame count"),
+    ]
+    for change, message in bad:
+        with pytest.raises(InputError, match=message):
+            multiview_sources([{**ENTRY, **change}], REPO_ROOT, ["wave"], "config.yaml")
+    with pytest.raises(InputError, match="clip 'demo' listed twice"):
+        multiview_sources([ENTRY], REPO_ROOT, ["wave"], "config.yaml", taken=["demo"])
+
+
+def test_offsets_line_the_views_up(demo_views):
+    moved = aligned_views(demo_views, [0, 3, 0, 1])
+    assert [v.people.timestamps_s.shape[0] for v in moved] == [97] * 4
+    np.testing.assert_array_equal(moved[1].people.image, demo_views[1].people.image[:, 3:100])
+    assert moved[3].people.timestamps_s[0] == 0.0
+    assert aligned_views(demo_views, None) == list(demo_views)
+    with pytest.raises(InputError, match="leave fewer than 2 frames"):
+        aligned_views(demo_views, [99, 0, 0, 0])
+
+
+def test_the_person_followed_is_the_one_asked_for(demo):
+    assert choose_person(demo, "most_seen") == 0
+    # The man balances on the platform 1 m along -x; the woman stands by the origin.
+    assert choose_person(demo, "central", (-1.0, 0.0, 0.9)) == 1
+    assert choose_person(demo, "central") == 0
+
+
+@pytest.mark.workflow
+def test_the_multiview_target_estimates_every_view_once(tmp_path):
+    from exoadapt.workflow_api import dry_run
+
+    jobs = dry_run(["multiview"], workdir=tmp_path)
+    people = sorted(job.outputs[0] for job in jobs if job.rule == "multiview_people")
+    assert people == [
+        f"results/video/multiview/pose2sim_balance/{camera}.people.npz" for camera in CAMERAS
+    ]
+    (smpl,) = [job for job in jobs if job.rule == "multiview_to_smpl"]
+    assert set(people) <= set(smpl.inputs)
+    assert "results/motion/multiview/pose2sim_balance.npz" in smpl.outputs

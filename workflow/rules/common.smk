@@ -9,7 +9,7 @@ from exoadapt.errors import InputError
 from exoadapt.paths import file_digest, input_path
 from exoadapt.motion.library import SYNTHETIC_SOURCE, synthetic_plan
 from exoadapt.motion.sources import ELBOW_TRUTH_FORMATS, real_sources
-from exoadapt.video.sources import video_settings, video_sources
+from exoadapt.video.sources import multiview_sources, video_settings, video_sources
 from exoadapt.schema import describe, validation_error_in
 
 REPO = Path(workflow.basedir)
@@ -94,6 +94,19 @@ try:
         entry.clip: entry
         for entry in video_sources(
             config["video"]["clips"], REPO, CATALOGUE.tasks.ids, _config_sources()
+        )
+    }
+except InputError as failure:
+    raise WorkflowError(str(failure)) from None
+try:
+    MULTIVIEW_CLIPS = {
+        entry.clip: entry
+        for entry in multiview_sources(
+            config["video"]["multiview"],
+            REPO,
+            CATALOGUE.tasks.ids,
+            _config_sources(),
+            taken=list(VIDEO_CLIPS),
         )
     }
 except InputError as failure:
@@ -197,6 +210,11 @@ MOTION_OUTPUTS = [
 def video_entry(wildcards):
     """The config entry of a video, by its clip."""
     return VIDEO_CLIPS[wildcards.clip]
+
+
+def multiview_entry(wildcards):
+    """The config entry of a multi-view recording, by its clip."""
+    return MULTIVIEW_CLIPS[wildcards.clip]
 
 
 def real_entry(wildcards):

@@ -71,3 +71,72 @@ rule video_contact_sheet:
     shell:
         "PYTHONPATH={params.src:q} {params.python:q} -m exoadapt.video.contact_sheet "
         "{input.video:q} {input.landmarks:q} {output:q} > {log:q} 2>&1"
+
+
+# Synchronised calibrated views (config video.multiview): every person of each view
+# (the estimator's --people), then one person triangulated across the views to SMPL-24
+# (exoadapt.video.multiview), with a report of how well the views agreed.
+
+
+rule multiview_people:
+    input:
+        video=lambda wildcards: multiview_entry(wildcards).video(wildcards.camera),
+    output:
+        "results/video/multiview/{clip}/{camera}.people.npz",
+    wildcard_constraints:
+        clip="|".join(MULTIVIEW_CLIPS) or "no-multiview",
+        camera="[A-Za-z0-9_-]+",
+    params:
+        python=str(POSE_PYTHON),
+        src=str(REPO / "src"),
+        estimator_code=ESTIMATOR_CODE_DIGEST,
+    log:
+        "results/logs/video/multiview/{clip}/{camera}.log",
+    benchmark:
+        "results/benchmarks/video/multiview/{clip}/{camera}.tsv",
+    priority: CRITICAL_PATH_PRIORITY
+    threads: 1
+    shell:
+        "PYTHONPATH={params.src:q} {params.python:q} -m exoadapt.video.estimate "
+        "{input.video:q} {output:q} --people > {log:q} 2>&1"
+
+
+rule multiview_to_smpl:
+    input:
+        people=lambda wildcards: [
+            multiview_entry(wildcards).people_file(camera)
+            for camera in multiview_entry(wildcards).cameras
+        ],
+        calibration=lambda wildcards: multiview_entry(wildcards).calibration,
+        videos=lambda wildcards: multiview_entry(wildcards).videos,
+    output:
+        clip="results/motion/multiview/{clip}.npz",
+        report="results/video/multiview/{clip}/reconstruction.json",
+    wildcard_constraints:
+        clip="|".join(MULTIVIEW_CLIPS) or "no-multiview",
+    params:
+        cameras=lambda wildcards: list(multiview_entry(wildcards).cameras),
+        performer=lambda wildcards: multiview_entry(wildcards).performer,
+        task=lambda wildcards: multiview_entry(wildcards).task,
+        follow=lambda wildcards: multiview_entry(wildcards).follow,
+        follow_point=lambda wildcards: list(multiview_entry(wildcards).follow_point),
+        offsets=lambda wildcards: multiview_entry(wildcards).offsets_frames,
+        settings=config["video"]["multiview_settings"],
+        video_settings=VIDEO_SETTINGS.to_params(),
+    log:
+        "results/logs/video/multiview/{clip}/to_smpl.log",
+    benchmark:
+        "results/benchmarks/video/multiview/{clip}/to_smpl.tsv",
+    priority: CRITICAL_PATH_PRIORITY
+    threads: 1
+    script:
+        "../scripts/multiview_to_smpl.py"
+
+
+rule multiview:
+    input:
+        [entry.output for entry in MULTIVIEW_CLIPS.values()],
+        [
+            f"results/video/multiview/{clip}/reconstruction.json"
+            for clip in MULTIVIEW_CLIPS
+        ],

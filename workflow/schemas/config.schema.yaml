@@ -174,6 +174,78 @@ properties:
                   items: { type: number, minimum: 0 }
                   minItems: 2
                   maxItems: 2
+      multiview_settings:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: associating and triangulating people across views (exoadapt.video.multiview)
+        properties:
+          max_epipolar_fraction:
+            type: number
+            exclusiveMinimum: 0
+            default: 0.08
+            description: two tracks are one person within this median epipolar distance, as a fraction of the box height
+          min_common_frames: { type: integer, minimum: 1, default: 10 }
+          min_visibility: { type: number, minimum: 0, exclusiveMaximum: 1, default: 0.5 }
+          max_reprojection_px:
+            type: number
+            exclusiveMinimum: 0
+            default: 15.0
+            description: a view farther off is dropped from a landmark's triangulation
+          max_median_reprojection_px:
+            type: number
+            exclusiveMinimum: 0
+            default: 20.0
+            description: a calibration that fits the views worse is refused
+          min_views: { type: integer, minimum: 2, default: 2 }
+          temporal:
+            type: object
+            additionalProperties: false
+            default: {}
+            description: outliers in time (exoadapt.video.multiview_clip)
+            properties:
+              window_s: { type: number, exclusiveMinimum: 0, default: 0.12 }
+              outlier_mad: { type: number, exclusiveMinimum: 0, default: 3.0 }
+              outlier_floor_m: { type: number, minimum: 0, default: 0.03 }
+      multiview:
+        type: array
+        default: []
+        description: synchronised calibrated views, each to results/motion/multiview/{clip}.npz
+        items:
+          type: object
+          required: [clip, videos, calibration, cameras, performer]
+          additionalProperties: false
+          properties:
+            clip: { type: string, pattern: "^[A-Za-z0-9_-]+$" }
+            videos: { type: array, minItems: 2, items: { type: string } }
+            calibration: { type: string, description: Qualisys .qca.txt, Pose2Sim/Anipose .toml or OpenCV .yaml }
+            cameras:
+              type: array
+              minItems: 2
+              items: { type: string, pattern: "^[A-Za-z0-9_-]+$" }
+              description: each video's camera in the calibration, in the order of videos
+            performer: { type: string, pattern: "^[A-Za-z0-9_-]+$" }
+            task: { type: [string, "null"], default: null }
+            follow:
+              type: object
+              additionalProperties: false
+              default: {}
+              properties:
+                rule:
+                  enum: [most_seen, central]
+                  default: most_seen
+                  description: the person seen in the most frames, or the one nearest point
+                point:
+                  type: array
+                  items: { type: number }
+                  minItems: 3
+                  maxItems: 3
+                  default: [0, 0, 0]
+                  description: for central, metres in the calibration's world
+            offsets_frames:
+              type: array
+              items: { type: integer, minimum: 0 }
+              description: frames to skip at each video's start so that the views line up
   retarget:
     type: object
     additionalProperties: false
