@@ -5,7 +5,9 @@ The four videos are estimated once per test session (about a minute on two cores
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,7 +34,13 @@ from exoadapt.video.multiview_clip import (
     multiview_to_clip,
     up_rotation,
 )
-from exoadapt.video.multiview_run import aligned_views, choose_person
+from exoadapt.video.multiview_run import (
+    MultiviewFiles,
+    aligned_views,
+    choose_person,
+    elbow_flexion_deg,
+    run_multiview,
+)
 from exoadapt.video.sources import multiview_sources
 from exoadapt.video.to_smpl import VideoSettings
 
@@ -42,15 +50,20 @@ QCA = DEMO / "calibration" / "Calib.qca.txt"
 
 
 @pytest.fixture(scope="session")
-def demo_people(tmp_path_factory) -> dict[str, object]:
+def demo_people_files(tmp_path_factory) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("multiview")
-    people = {}
+    files = {}
     for camera in CAMERAS:
         out = folder / f"{camera}.npz"
         result = run_estimator(DEMO / "videos" / f"{camera}.mp4", out, "--people")
         assert result.returncode == 0, result.stderr[-2000:]
-        people[camera] = read_people(out)
-    return people
+        files[camera] = out
+    return files
+
+
+@pytest.fixture(scope="session")
+def demo_people(demo_people_files) -> dict[str, object]:
+    return {camera: read_people(path) for camera, path in demo_people_files.items()}
 
 
 @pytest.fixture(scope="session")
@@ -271,3 +284,43 @@ def test_the_multiview_target_estimates_every_view_once(tmp_path):
     (smpl,) = [job for job in jobs if job.rule == "multiview_to_smpl"]
     assert set(people) <= set(smpl.inputs)
     assert "results/motion/multiview/pose2sim_balance.npz" in smpl.outputs
+
+
+def test_the_rule_writes_the_mans_clip_and_a_report_of_the_views_agreement(
+    demo_people_files, tmp_path
+):
+    files = MultiviewFiles(
+        people=tuple(demo_people_files[c] for c in CAMERAS),
+        cameras=CAMERAS,
+        calibration=QCA,
+        videos=tuple(DEMO / "videos" / f"{c}.mp4" for c in CAMERAS),
+        clip=tmp_path / "man.npz",
+        report=tmp_path / "reconstruction.json",
+    )
+    clip = run_multiview(
+        files,
+        performer="man",
+        task=None,
+        follow="central",
+        follow_point=(-1.0, 0.0, 0.9),
+        offsets=None,
+        settings=MultiviewSettings(),
+        temporal=TemporalSettings(),
+        video_settings=VideoSettings(),
+    )
+    assert files.clip.exists() and clip.meta.extra["person"] == 1
+    report = json.loads(files.report.read_text())
+    assert report["kept_person"] == 1 and len(report["people"]) == 2
+    assert [r["without"] for r in report["leave_one_camera_out"]] == list(CAMERAS)
+    for record in report["leave_one_camera_out"]:
+        assert "error" in record or record["left_elbow_rms_deg"] >= 0
+    assert [r["camera"] for r in report["monocular_against_views"]] == list(CAMERAS)
+
+
+def test_elbow_flexion_is_zero_straight_and_ninety_at_a_right_angle():
+    points = np.zeros((2, 33, 3))
+    points[:, 11] = [0.0, 0.0, 0.3]  # left shoulder above the elbow
+    points[0, 15] = [0.0, 0.0, -0.25]  # straight down
+    points[1, 15] = [0.25, 0.0, 0.0]  # forward
+    np.testing.assert_allclose(elbow_flexion_deg(points)["left"], [0.0, 90.0], atol=1e-9)
+    assert np.isnan(elbow_flexion_deg(points)["right"]).all()  # no right arm

@@ -1,5 +1,9 @@
 """Rule multiview_to_smpl's work: every view's people, the calibration, one person's clip
-and a report of how well the views agreed (results/video/multiview/{clip}/reconstruction.json)."""
+and a report of how well the views agreed (results/video/multiview/{clip}/reconstruction.json):
+the calibration's reading and every reading's check, each person's reprojection error, the
+followed person's bone-length variation, for each camera left out how far that person's
+elbow flexion from the other views lies from the one from all of them, and for each view
+how far the monocular flexion (that view's BlazePose world landmarks) lies from it."""
 
 from __future__ import annotations
 
@@ -16,7 +20,12 @@ from exoadapt.motion.clip import ClipMeta, MotionClip, portable_path, sha256_of,
 from exoadapt.video.calibration import read_calibration
 from exoadapt.video.landmarks import read_people
 from exoadapt.video.multiview import Multiview, MultiviewSettings, View, reconstruct
-from exoadapt.video.multiview_clip import TemporalSettings, multiview_to_clip
+from exoadapt.video.multiview_clip import (
+    TemporalSettings,
+    bridge_landmarks,
+    drop_outliers,
+    multiview_to_clip,
+)
 from exoadapt.video.to_smpl import VideoSettings
 
 HIPS = (23, 24)
@@ -85,6 +94,101 @@ def choose_person(
     raise ValueError(f"unknown rule {rule!r}")
 
 
+ARMS = {"left": (11, 13, 15), "right": (12, 14, 16)}  # shoulder, elbow, wrist landmarks
+
+
+def elbow_flexion_deg(points: np.ndarray) -> dict[str, np.ndarray]:
+    """Per arm the elbow flexion (T,) in degrees, 0 with the arm straight, from landmarks
+    (T, 33, 3): the angle between the upper arm and the forearm, turned round."""
+    flexion = {}
+    for arm, (shoulder, elbow, wrist) in ARMS.items():
+        upper = points[:, shoulder] - points[:, elbow]
+        fore = points[:, wrist] - points[:, elbow]
+        with np.errstate(invalid="ignore"):
+            cosine = np.sum(upper * fore, axis=1) / (
+                np.linalg.norm(upper, axis=1) * np.linalg.norm(fore, axis=1)
+            )
+        flexion[arm] = 180.0 - np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
+    return flexion
+
+
+def _cleaned(points: np.ndarray, fps: float, temporal: TemporalSettings, max_gap_s: float):
+    """The landmarks as the clip takes them before smoothing: outliers in time dropped,
+    short gaps bridged."""
+    points = points.copy()
+    points[drop_outliers(points, max(1, round(temporal.window_s * fps)), temporal)] = np.nan
+    bridged, _ = bridge_landmarks(points, np.ones(points.shape[:2]), int(max_gap_s * fps))
+    return bridged
+
+
+def leave_one_camera_out(
+    views: Sequence[View],
+    readings: Sequence[Any],
+    reference: np.ndarray,
+    follow: str,
+    follow_point: Sequence[float],
+    settings: MultiviewSettings,
+    temporal: TemporalSettings,
+    max_gap_s: float,
+    fps: float,
+) -> list[dict[str, Any]]:
+    """For each camera left out, the followed person's elbow flexion from the others
+    against ``reference`` (the landmarks from every view): RMS difference per arm (deg)
+    over the frames both have, or why the rest could not be reconstructed."""
+    full = elbow_flexion_deg(_cleaned(reference, fps, temporal, max_gap_s))
+    out = []
+    for left_out in range(len(views)):
+        rest = [view for index, view in enumerate(views) if index != left_out]
+        record: dict[str, Any] = {"without": views[left_out].camera}
+        if len(rest) < settings.min_views:
+            out.append({**record, "error": f"fewer than {settings.min_views} views left"})
+            continue
+        try:
+            subset = reconstruct(rest, readings, settings)
+        except InputError as error:
+            out.append({**record, "error": str(error)})
+            continue
+        person = subset.people[choose_person(subset, follow, follow_point)]
+        flexion = elbow_flexion_deg(_cleaned(person.points, fps, temporal, max_gap_s))
+        for arm in ARMS:
+            both = np.isfinite(flexion[arm]) & np.isfinite(full[arm])
+            rms = np.sqrt(np.mean((flexion[arm][both] - full[arm][both]) ** 2))
+            record[f"{arm}_elbow_rms_deg"] = round(float(rms), 2) if both.any() else None
+            record[f"{arm}_frames"] = int(both.sum())
+        out.append(record)
+    return out
+
+
+def monocular_against_views(
+    views: Sequence[View],
+    tracks: Sequence[Sequence[int]],
+    reference: np.ndarray,
+    fps: float,
+    temporal: TemporalSettings,
+    max_gap_s: float,
+) -> list[dict[str, Any]]:
+    """For each view, the followed person's elbow flexion from that view alone (BlazePose's
+    world landmarks of their track, the monocular path's input) against the one
+    triangulated from every view: RMS difference per arm (deg). ``tracks``: per view the
+    person's track ids."""
+    full = elbow_flexion_deg(_cleaned(reference, fps, temporal, max_gap_s))
+    out = []
+    for view, ids in zip(views, tracks, strict=True):
+        record: dict[str, Any] = {"camera": view.camera}
+        world = np.full(reference.shape, np.nan)
+        for track in ids:
+            k = int(np.flatnonzero(view.people.track_ids == track)[0])
+            found = view.people.source_pass[k] != 0
+            world[found] = view.people.world[k, found]
+        flexion = elbow_flexion_deg(world)
+        for arm in ARMS:
+            both = np.isfinite(flexion[arm]) & np.isfinite(full[arm])
+            rms = np.sqrt(np.mean((flexion[arm][both] - full[arm][both]) ** 2))
+            record[f"{arm}_elbow_rms_deg"] = round(float(rms), 2) if both.any() else None
+        out.append(record)
+    return out
+
+
 def reprojection_summary(reconstruction: Multiview) -> list[dict[str, Any]]:
     out = []
     for index, person in enumerate(reconstruction.people):
@@ -147,6 +251,26 @@ def run_multiview(
         source=files.calibration,
         meta=meta,
     )
+    cameras_out = leave_one_camera_out(
+        aligned_views(views, offsets),
+        readings,
+        reconstruction.people[index].points,
+        follow,
+        follow_point,
+        settings,
+        temporal,
+        video_settings.max_gap_s,
+        reconstruction.fps,
+    )
+    followed = reconstruction.people[index]
+    monocular = monocular_against_views(
+        aligned_views(views, offsets),
+        followed.tracks,
+        followed.points,
+        reconstruction.fps,
+        temporal,
+        video_settings.max_gap_s,
+    )
     report = {
         "calibration": portable_path(files.calibration),
         "reading": reconstruction.calibration.interpretation,
@@ -154,6 +278,8 @@ def run_multiview(
         "people": summary,
         "kept_person": index,
         "bone_length_cv": clip.meta.extra["bone_length_cv"],
+        "leave_one_camera_out": cameras_out,
+        "monocular_against_views": monocular,
         "affinities": list(reconstruction.affinities),
     }
     write_clip(clip, files.clip)
