@@ -10,9 +10,13 @@ person it tracks, 2D landmarks in pixels with their visibility). Then:
    closest up (union-find) while closer than ``max_epipolar_fraction``, never putting two
    tracks of one view that overlap in time into one person; a person is a group seen in at
    least two views. People are numbered by the frames they were seen in, most first.
-2. The calibration's reading (``exoadapt.video.calibration``): the one under which the
-   associated landmarks reproject best (``exoadapt.video.triangulation.choose_reading``).
-3. Triangulation per frame and landmark from every view that saw it, weighted by the
+2. The calibration's reading (``exoadapt.video.calibration``): association needs the
+   cameras' geometry, so every reading associates the people itself, and the one whose
+   people reproject best, in front of every camera, is kept
+   (``exoadapt.video.triangulation.best_reading``).
+3. Sides: per frame, the combination of views whose left and right are exchanged that
+   reprojects best (BlazePose mislabels the sides of a person seen from behind).
+4. Triangulation per frame and landmark from every view that saw it, weighted by the
    visibility, views past ``max_reprojection_px`` dropped (``triangulate``).
 
 The result keeps, per landmark and frame, the views used and their reprojection errors;
