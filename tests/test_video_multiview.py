@@ -324,3 +324,42 @@ def test_elbow_flexion_is_zero_straight_and_ninety_at_a_right_angle():
     points[1, 15] = [0.25, 0.0, 0.0]  # forward
     np.testing.assert_allclose(elbow_flexion_deg(points)["left"], [0.0, 90.0], atol=1e-9)
     assert np.isnan(elbow_flexion_deg(points)["right"]).all()  # no right arm
+
+
+@pytest.mark.workflow
+@pytest.mark.parametrize(
+    ("change", "phrase", "named"),
+    [
+        # Videos given to the wrong cameras: the geometry does not fit them.
+        ({"cameras": ["cam02", "cam01", "cam03", "cam04"]}, "calibration does not fit", "Calib"),
+        # A camera the calibration does not have.
+        ({"cameras": ["cam01", "cam02", "cam03", "cam09"]}, "no camera ['cam09']", "Calib"),
+        # Offsets that leave the views nothing to share: the first view's file.
+        ({"offsets_frames": [99, 0, 0, 0]}, "leave fewer than 2 frames", "cam01.people.npz"),
+    ],
+)
+def test_the_rule_fails_on_one_line_naming_the_file_and_writes_nothing(
+    demo_people_files, tmp_path, change, phrase, named
+):
+    import shutil
+
+    from exoadapt.workflow_api import run
+
+    entry = {**ENTRY, "clip": "bad", **change}
+    folder = tmp_path / "results" / "video" / "multiview" / "bad"
+    folder.mkdir(parents=True)
+    for given, camera in zip(CAMERAS, entry["cameras"], strict=True):
+        shutil.copy(demo_people_files[given], folder / f"{camera}.people.npz")
+    with pytest.raises(Exception):  # noqa: B017 (Snakemake's own exception types vary)
+        run(
+            ["results/motion/multiview/bad.npz"],
+            cores=1,
+            config={"video": {"multiview": [entry]}},
+            workdir=tmp_path,
+            allowed_rules=["multiview_to_smpl"],
+        )
+    log = (tmp_path / "results/logs/video/multiview/bad/to_smpl.log").read_text()
+    last = log.strip().splitlines()[-1]
+    assert "FAILED" in last and phrase in last and named in last, last
+    assert not (tmp_path / "results/motion/multiview/bad.npz").exists()
+    assert not (folder / "reconstruction.json").exists()
