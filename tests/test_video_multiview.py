@@ -35,11 +35,12 @@ from exoadapt.video.multiview_clip import (
     up_rotation,
 )
 from exoadapt.video.multiview_run import (
-    MultiviewFiles,
+    MultiviewInputs,
     aligned_views,
     choose_person,
     elbow_flexion_deg,
     run_multiview,
+    run_quicklook,
 )
 from exoadapt.video.sources import multiview_sources
 from exoadapt.video.to_smpl import VideoSettings
@@ -289,16 +290,17 @@ def test_the_multiview_target_estimates_every_view_once(tmp_path):
 def test_the_rule_writes_the_mans_clip_and_a_report_of_the_views_agreement(
     demo_people_files, tmp_path
 ):
-    files = MultiviewFiles(
+    files = MultiviewInputs(
         people=tuple(demo_people_files[c] for c in CAMERAS),
         cameras=CAMERAS,
         calibration=QCA,
         videos=tuple(DEMO / "videos" / f"{c}.mp4" for c in CAMERAS),
-        clip=tmp_path / "man.npz",
-        report=tmp_path / "reconstruction.json",
     )
+    clip_out, report_out = tmp_path / "man.npz", tmp_path / "reconstruction.json"
     clip = run_multiview(
         files,
+        clip_out,
+        report_out,
         performer="man",
         task=None,
         follow="central",
@@ -308,8 +310,8 @@ def test_the_rule_writes_the_mans_clip_and_a_report_of_the_views_agreement(
         temporal=TemporalSettings(),
         video_settings=VideoSettings(),
     )
-    assert files.clip.exists() and clip.meta.extra["person"] == 1
-    report = json.loads(files.report.read_text())
+    assert clip_out.exists() and clip.meta.extra["person"] == 1
+    report = json.loads(report_out.read_text())
     assert report["kept_person"] == 1 and len(report["people"]) == 2
     assert [r["without"] for r in report["leave_one_camera_out"]] == list(CAMERAS)
     for record in report["leave_one_camera_out"]:
@@ -363,3 +365,28 @@ def test_the_rule_fails_on_one_line_naming_the_file_and_writes_nothing(
     assert "FAILED" in last and phrase in last and named in last, last
     assert not (tmp_path / "results/motion/multiview/bad.npz").exists()
     assert not (folder / "reconstruction.json").exists()
+
+
+def test_the_quick_look_draws_every_view_and_both_elbows(demo_people_files, tmp_path):
+    from PIL import Image
+
+    files = MultiviewInputs(
+        people=tuple(demo_people_files[c] for c in CAMERAS),
+        cameras=CAMERAS,
+        calibration=QCA,
+        videos=tuple(DEMO / "videos" / f"{c}.mp4" for c in CAMERAS),
+    )
+    sheet, elbow = tmp_path / "sheet.png", tmp_path / "elbow.png"
+    run_quicklook(
+        files,
+        follow="central",
+        follow_point=(-1.0, 0.0, 0.9),
+        offsets=None,
+        settings=MultiviewSettings(),
+        sheet=sheet,
+        elbow=elbow,
+    )
+    with Image.open(sheet) as image:
+        # 4 frames (rows) of 4 portrait views (columns) of 360 px height each
+        assert image.size[1] == 4 * 360 and image.size[0] == 4 * round(1088 * 360 / 1920)
+    assert elbow.stat().st_size > 10_000

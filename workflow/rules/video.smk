@@ -137,6 +137,39 @@ rule multiview:
     input:
         [entry.output for entry in MULTIVIEW_CLIPS.values()],
         [
-            f"results/video/multiview/{clip}/reconstruction.json"
+            f"results/video/multiview/{clip}/{name}"
             for clip in MULTIVIEW_CLIPS
+            for name in ("reconstruction.json", "contact_sheet.png", "elbow.png")
         ],
+
+
+rule multiview_quicklook:
+    input:
+        people=lambda wildcards: [
+            multiview_entry(wildcards).people_file(camera)
+            for camera in multiview_entry(wildcards).cameras
+        ],
+        calibration=lambda wildcards: multiview_entry(wildcards).calibration,
+        videos=lambda wildcards: multiview_entry(wildcards).videos,
+    output:
+        sheet=report(
+            "results/video/multiview/{clip}/contact_sheet.png",
+            caption="../report/multiview_contact_sheet.rst",
+            category="Motion",
+        ),
+        elbow="results/video/multiview/{clip}/elbow.png",
+    wildcard_constraints:
+        clip="|".join(MULTIVIEW_CLIPS) or "no-multiview",
+    params:
+        cameras=lambda wildcards: list(multiview_entry(wildcards).cameras),
+        follow=lambda wildcards: multiview_entry(wildcards).follow,
+        follow_point=lambda wildcards: list(multiview_entry(wildcards).follow_point),
+        offsets=lambda wildcards: multiview_entry(wildcards).offsets_frames,
+        settings=config["video"]["multiview_settings"],
+    log:
+        "results/logs/video/multiview/{clip}/quicklook.log",
+    benchmark:
+        "results/benchmarks/video/multiview/{clip}/quicklook.tsv",
+    threads: 1
+    script:
+        "../scripts/multiview_quicklook.py"

@@ -5,23 +5,23 @@ from pathlib import Path
 from exoadapt.runtime import run_rule
 from exoadapt.video.multiview import MultiviewSettings
 from exoadapt.video.multiview_clip import TemporalSettings
-from exoadapt.video.multiview_run import MultiviewFiles, run_multiview
+from exoadapt.video.multiview_run import MultiviewInputs, run_multiview
 from exoadapt.video.to_smpl import VideoSettings
 
 
 def main(smk, log):
     block = dict(smk.params.settings)
     temporal = TemporalSettings(**block.pop("temporal"))
-    files = MultiviewFiles(
+    files = MultiviewInputs(
         people=tuple(map(Path, smk.input.people)),
         cameras=tuple(smk.params.cameras),
         calibration=Path(smk.input.calibration),
         videos=tuple(map(Path, smk.input.videos)),
-        clip=Path(smk.output.clip),
-        report=Path(smk.output.report),
     )
     clip = run_multiview(
         files,
+        Path(smk.output.clip),
+        Path(smk.output.report),
         performer=smk.params.performer,
         task=smk.params.task,
         follow=smk.params.follow,

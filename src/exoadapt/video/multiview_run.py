@@ -32,13 +32,18 @@ HIPS = (23, 24)
 
 
 @dataclass(frozen=True)
-class MultiviewFiles:
+class MultiviewInputs:
     people: tuple[Path, ...]  # rule multiview_people's files, one per camera
     cameras: tuple[str, ...]
     calibration: Path
-    videos: tuple[Path, ...]  # the recordings, for the clip's provenance
-    clip: Path  # out: the MotionClip
-    report: Path  # out: JSON
+    videos: tuple[Path, ...]  # the recordings (provenance, the quick look's frames)
+
+    def views(self, offsets: Sequence[int] | None) -> list[View]:
+        views = [
+            View(str(path), camera, read_people(path))
+            for path, camera in zip(self.people, self.cameras, strict=True)
+        ]
+        return aligned_views(views, offsets)
 
 
 def aligned_views(views: Sequence[View], offsets: Sequence[int] | None) -> list[View]:
@@ -206,7 +211,9 @@ def reprojection_summary(reconstruction: Multiview) -> list[dict[str, Any]]:
 
 
 def run_multiview(
-    files: MultiviewFiles,
+    files: MultiviewInputs,
+    clip_out: Path,
+    report_out: Path,
     *,
     performer: str,
     task: str | None,
@@ -218,11 +225,8 @@ def run_multiview(
     video_settings: VideoSettings,
 ) -> MotionClip:
     readings = read_calibration(files.calibration)
-    views = [
-        View(str(path), camera, read_people(path))
-        for path, camera in zip(files.people, files.cameras, strict=True)
-    ]
-    reconstruction = reconstruct(aligned_views(views, offsets), readings, settings)
+    views = files.views(offsets)
+    reconstruction = reconstruct(views, readings, settings)
     index = choose_person(reconstruction, follow, follow_point)
     summary = reprojection_summary(reconstruction)
     meta = ClipMeta(
@@ -252,7 +256,7 @@ def run_multiview(
         meta=meta,
     )
     cameras_out = leave_one_camera_out(
-        aligned_views(views, offsets),
+        views,
         readings,
         reconstruction.people[index].points,
         follow,
@@ -264,7 +268,7 @@ def run_multiview(
     )
     followed = reconstruction.people[index]
     monocular = monocular_against_views(
-        aligned_views(views, offsets),
+        views,
         followed.tracks,
         followed.points,
         reconstruction.fps,
@@ -282,8 +286,8 @@ def run_multiview(
         "monocular_against_views": monocular,
         "affinities": list(reconstruction.affinities),
     }
-    write_clip(clip, files.clip)
-    atomic_write_json(files.report, _finite(report))
+    write_clip(clip, clip_out)
+    atomic_write_json(report_out, _finite(report))
     return clip
 
 
@@ -296,3 +300,30 @@ def _finite(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return [_finite(item) for item in value]
     return value
+
+
+def run_quicklook(
+    files: MultiviewInputs,
+    *,
+    follow: str,
+    follow_point: Sequence[float],
+    offsets: Sequence[int] | None,
+    settings: MultiviewSettings,
+    sheet: Path,
+    elbow: Path,
+    sheet_frames: int = 4,
+) -> None:
+    """Rule multiview_quicklook: the contact sheet and the elbow plot of the person
+    followed (``exoadapt.video.multiview_quicklook``), reconstructed as rule
+    multiview_to_smpl does (before the temporal filters)."""
+    from exoadapt.video.multiview_quicklook import contact_sheet, elbow_plot
+
+    views = files.views(offsets)
+    reconstruction = reconstruct(views, read_calibration(files.calibration), settings)
+    person = reconstruction.people[choose_person(reconstruction, follow, follow_point)]
+    count = person.points.shape[0]
+    frames = sorted({round(f) for f in np.linspace(0, count - 1, sheet_frames + 2)[1:-1]})
+    contact_sheet(
+        files.videos, views, reconstruction.calibration, person, frames, sheet, offsets=offsets
+    )
+    elbow_plot(views, person, reconstruction.fps, elbow)
