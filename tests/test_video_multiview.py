@@ -68,6 +68,16 @@ def demo_people(demo_people_files) -> dict[str, object]:
 
 
 @pytest.fixture(scope="session")
+def demo_inputs(demo_people_files) -> MultiviewInputs:
+    return MultiviewInputs(
+        people=tuple(demo_people_files[c] for c in CAMERAS),
+        cameras=CAMERAS,
+        calibration=QCA,
+        videos=tuple(DEMO / "videos" / f"{c}.mp4" for c in CAMERAS),
+    )
+
+
+@pytest.fixture(scope="session")
 def demo_views(demo_people) -> list[View]:
     return [View(f"{camera}.npz", camera, demo_people[camera]) for camera in CAMERAS]
 
@@ -287,15 +297,8 @@ def test_the_multiview_target_estimates_every_view_once(tmp_path):
     assert "results/motion/multiview/pose2sim_balance.npz" in smpl.outputs
 
 
-def test_the_rule_writes_the_mans_clip_and_a_report_of_the_views_agreement(
-    demo_people_files, tmp_path
-):
-    files = MultiviewInputs(
-        people=tuple(demo_people_files[c] for c in CAMERAS),
-        cameras=CAMERAS,
-        calibration=QCA,
-        videos=tuple(DEMO / "videos" / f"{c}.mp4" for c in CAMERAS),
-    )
+def test_the_rule_writes_the_mans_clip_and_a_report_of_the_views_agreement(demo_inputs, tmp_path):
+    files = demo_inputs
     clip_out, report_out = tmp_path / "man.npz", tmp_path / "reconstruction.json"
     clip = run_multiview(
         files,
@@ -367,15 +370,10 @@ def test_the_rule_fails_on_one_line_naming_the_file_and_writes_nothing(
     assert not (folder / "reconstruction.json").exists()
 
 
-def test_the_quick_look_draws_every_view_and_both_elbows(demo_people_files, tmp_path):
+def test_the_quick_look_draws_every_view_and_both_elbows(demo_inputs, tmp_path):
     from PIL import Image
 
-    files = MultiviewInputs(
-        people=tuple(demo_people_files[c] for c in CAMERAS),
-        cameras=CAMERAS,
-        calibration=QCA,
-        videos=tuple(DEMO / "videos" / f"{c}.mp4" for c in CAMERAS),
-    )
+    files = demo_inputs
     sheet, elbow = tmp_path / "sheet.png", tmp_path / "elbow.png"
     run_quicklook(
         files,

@@ -31,17 +31,21 @@ import numpy as np
 
 from exoadapt.errors import InputError
 from exoadapt.motion.clip import ClipMeta, MotionClip
-from exoadapt.motion.readers.common import CONSTRUCTED, canonicalise, complete_smpl
+from exoadapt.motion.readers.common import CONSTRUCTED
 from exoadapt.motion.skeleton import JOINT
 from exoadapt.timeseries import runs
 from exoadapt.video.blazepose import (
     LANDMARK,
     MEDIAPIPE_TO_YUP,
     SMPL_FROM_BLAZEPOSE,
-    smpl_measurements,
 )
 from exoadapt.video.multiview import Reconstruction
-from exoadapt.video.to_smpl import BRIDGED_VISIBILITY_FACTOR, VideoSettings, smooth
+from exoadapt.video.to_smpl import (
+    BRIDGED_VISIBILITY_FACTOR,
+    VideoSettings,
+    canonical_smpl,
+    smooth,
+)
 
 NEEDED_LANDMARKS = sorted({LANDMARK[n] for names in SMPL_FROM_BLAZEPOSE.values() for n in names})
 BONES = {
@@ -165,14 +169,7 @@ def multiview_to_clip(
     rotation = up_rotation(points, found, source)
     # smpl_measurements reads MediaPipe's axes (y down, z away): y up, turned half round x.
     mediapipe = points @ rotation.T @ MEDIAPIPE_TO_YUP.T
-    positions, seen = smpl_measurements(mediapipe, confidence)
-    joints, joint_confidence = complete_smpl(positions, len(points))
-    for joint in SMPL_FROM_BLAZEPOSE:
-        joint_confidence[:, JOINT[joint]] *= np.clip(np.nan_to_num(seen[joint]), 0.0, 1.0)
-    joint_confidence[~found] = 0.0
-    joints[~found] = np.nan
-    reference = int(np.flatnonzero(found)[0])
-    joints = canonicalise(joints, reference, source)
+    joints, joint_confidence, reference = canonical_smpl(mediapipe, confidence, found, source)
     long_gaps = [[start, stop] for start, stop in runs(~found)]
     extra = {
         **meta.extra,

@@ -95,6 +95,23 @@ def smooth(world: np.ndarray, found: np.ndarray, window: int, polyorder: int) ->
     return world
 
 
+def canonical_smpl(
+    world: np.ndarray, visibility: np.ndarray, found: np.ndarray, source: str | Path
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """SMPL-24 joints (T, 24, 3) in the canonical frame and their confidence (T, 24) from
+    BlazePose landmarks in MediaPipe's axes (T, 33, 3) with their visibility or confidence
+    (T, 33), NaN and 0 outside the ``found`` frames; and the first found frame, whose
+    heading sets the frame."""
+    positions, seen = smpl_measurements(world, visibility)
+    joints, confidence = complete_smpl(positions, len(world))
+    for joint in SMPL_FROM_BLAZEPOSE:
+        confidence[:, JOINT[joint]] *= np.clip(np.nan_to_num(seen[joint]), 0.0, 1.0)
+    confidence[~found] = 0.0
+    joints[~found] = np.nan
+    reference = int(np.flatnonzero(found)[0])
+    return canonicalise(joints, reference, source), confidence, reference
+
+
 def landmarks_to_clip(
     landmarks: VideoLandmarks,
     settings: VideoSettings,
@@ -134,14 +151,7 @@ def landmarks_to_clip(
         world = smooth(world, found, window, settings.polyorder)
     world[~found] = np.nan
 
-    positions, seen = smpl_measurements(world, visibility)
-    joints, confidence = complete_smpl(positions, len(grid))
-    for joint in SMPL_FROM_BLAZEPOSE:
-        confidence[:, JOINT[joint]] *= np.clip(np.nan_to_num(seen[joint]), 0.0, 1.0)
-    confidence[~found] = 0.0
-    joints[~found] = np.nan
-    reference = int(np.flatnonzero(found)[0])
-    joints = canonicalise(joints, reference)
+    joints, confidence, reference = canonical_smpl(world, visibility, found, source)
 
     meta = landmarks.meta
     clip_meta = ClipMeta(
