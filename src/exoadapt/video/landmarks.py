@@ -2,9 +2,10 @@
 person followed, ``VideoLandmarks``) or, with ``estimate --people``, every person it
 tracked (``PeopleLandmarks``: the same arrays with a leading person axis, and track_ids).
 
-Written by the estimator in the pose environment, read by the main environment; numpy and
-the standard library only. One row per decoded video frame; the landmarks are those of the
-person followed (see exoadapt.video.tracks), NaN in frames where that person was not found.
+Written by the estimator in the pose environment, read by the main environment; numpy,
+exoadapt.io and the standard library only. One row per decoded video frame; the landmarks
+are those of the person followed (see exoadapt.video.tracks), NaN in frames where that
+person was not found.
 
 Arrays:
   timestamps_s (T,)        presentation time of each frame, from the container
@@ -26,7 +27,6 @@ world, image, visibility and box are NaN in frames where the person was not foun
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from exoadapt.errors import InputError
+from exoadapt.io import load_npz_arrays, write_npz
 
 BLAZEPOSE_LANDMARKS = 33
 FORMAT_VERSION = 1
@@ -96,8 +97,8 @@ def write_landmarks(landmarks: VideoLandmarks, path: str | Path) -> None:
     """Write atomically with reproducible bytes (fixed member timestamps, no pickles)."""
     check_landmarks(landmarks, path)
     meta = json.dumps({"format_version": FORMAT_VERSION, **landmarks.meta}, sort_keys=True)
-    _write_arrays(
-        Path(path),
+    write_npz(
+        path,
         {
             "timestamps_s": landmarks.timestamps_s.astype(np.float64),
             "world": landmarks.world.astype(np.float32),
@@ -176,29 +177,8 @@ def check_people(people: PeopleLandmarks, source: str | Path) -> None:
         check_landmarks(people.person(index), f"{source} (track {people.track_ids[index]})")
 
 
-def _write_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.name}.part")
-    try:
-        with zipfile.ZipFile(temporary, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-            for name, array in arrays.items():
-                member = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-                member.compress_type = zipfile.ZIP_DEFLATED
-                with archive.open(member, "w", force_zip64=True) as handle:
-                    np.lib.format.write_array(handle, array, allow_pickle=False)
-        temporary.replace(path)
-    finally:
-        temporary.unlink(missing_ok=True)
-
-
 def _read_arrays(path: Path, names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], dict]:
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            arrays = {name: archive[name] for name in archive.files}
-    except FileNotFoundError:
-        raise LandmarksError(f"{path}: file not found") from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
-        raise LandmarksError(f"{path}: not a readable landmarks file ({error})") from None
+    arrays = load_npz_arrays(path)  # an InputError naming the file if unreadable
     missing = [name for name in names if name not in arrays]
     if missing:
         raise LandmarksError(f"{path}: missing arrays {missing}")
@@ -217,8 +197,8 @@ def write_people(people: PeopleLandmarks, path: str | Path) -> None:
     """Write atomically with reproducible bytes, as ``write_landmarks``."""
     check_people(people, path)
     meta = json.dumps({"format_version": FORMAT_VERSION, **people.meta}, sort_keys=True)
-    _write_arrays(
-        Path(path),
+    write_npz(
+        path,
         {
             "timestamps_s": people.timestamps_s.astype(np.float64),
             "track_ids": people.track_ids.astype(np.int32),
