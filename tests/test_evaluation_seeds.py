@@ -170,7 +170,7 @@ def test_a_comparison_is_a_parent_mlflow_run_with_a_child_per_network(tmp_path):
     out = tmp_path / "ablations.csv"
     ablations.to_csv(out, index=False)
     params = {"first_order": {"overrides": "maml.first_order=true"}}
-    track_comparison(ready, "ablations", ablations, "ablation", "minus_default_deg", params, [out])
+    track_comparison(ready, "ablations", ablations, "ablation", "minus_default", params, [out])
     store = Store.from_sentinel(ready)
     runs = store.client().search_runs([store.experiment_id("evaluation")])
     by_name = {run.info.run_name: run for run in runs}

@@ -17,7 +17,7 @@ def main(smk, log):
     )
     params = {name: {"overrides": " ".join(o)} for name, o in overrides.items()}
     track_comparison(
-        Path(smk.input.store), "ablations", table, "ablation", "minus_default_deg", params, [out]
+        Path(smk.input.store), "ablations", table, "ablation", "minus_default", params, [out]
     )
     log.info("%d rows: %d ablations over %d seeds", len(table), len(overrides), len(seeds))
 

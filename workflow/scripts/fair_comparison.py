@@ -21,7 +21,7 @@ def main(smk, log):
         walltime,
     )
     track_comparison(
-        Path(smk.input.store), "fair_comparison", table, "method", "meta_minus_deg", None, [out]
+        Path(smk.input.store), "fair_comparison", table, "method", "meta_minus", None, [out]
     )
     pooled = table[table["seed"] == "all"]
     log.info("%d rows, %d over all %d seeds", len(table), len(pooled), 1 + len(seeds))

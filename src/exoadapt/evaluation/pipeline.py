@@ -508,14 +508,14 @@ def track_comparison(
     name: str,
     table: pd.DataFrame,
     name_column: str,
-    difference_column: str,
+    difference: str,
     params: Mapping[str, Mapping[str, str]] | None = None,
     artifacts: Sequence[Path] = (),
 ) -> None:
     """The MLflow runs of a comparison table (rule fair_comparison's or ablations'): a
     parent run ``name`` in experiment "evaluation" holding ``artifacts``, and a child per
     network of ``name_column`` with its rows over every seed as metrics, step = adaptation
-    steps: ``rmse_deg/<protocol>/<horizon>ms``, ``<difference_column>/...`` and the
+    steps: ``rmse_deg/<protocol>/<horizon>ms``, ``<difference>_deg/...`` and the
     interval's bounds (``..._low``, ``..._high``), each seed's error as
     ``seed<k>/rmse_deg/...``; ``params``: per network its params (an ablation's
     overrides)."""
@@ -547,7 +547,7 @@ def track_comparison(
                             continue
                         metrics[f"rmse_deg/{where}"] = row["rmse_deg"]
                         for suffix in ("", "_low", "_high"):
-                            column = difference_column.replace("_deg", f"{suffix}_deg")
+                            column = f"{difference}{suffix}_deg"
                             metrics[f"{column}/{where}"] = row[column]
                     items = [(k, v) for k, v in metrics.items() if np.isfinite(v)]
                     for start in range(0, len(items), 500):  # MLflow takes 1000 a batch

@@ -147,10 +147,15 @@ def _compared(
 
 
 def _table(
-    rows: list[dict[str, object]], names: list[str], columns: dict[str, str]
+    rows: list[dict[str, object]], names: list[str], name_column: str, difference: str
 ) -> pd.DataFrame:
-    """``_compared``'s rows as one table, its generic columns renamed by ``columns``, in the
-    order protocol, horizon, steps, ``names``' order, each seed then the pooled row."""
+    """``_compared``'s rows as one table, in the order protocol, horizon, steps, ``names``'
+    order, each seed then the pooled row; its generic columns renamed: ``name`` to
+    ``name_column``, ``difference_deg`` and its bounds to ``<difference>_deg``,
+    ``<difference>_low_deg``, ``<difference>_high_deg``."""
+    columns = {"name": name_column}
+    for suffix in ("", "_low", "_high"):
+        columns[f"difference{suffix}_deg"] = f"{difference}{suffix}_deg"
     table = pd.DataFrame(rows)
     order = table.assign(
         name_order=table["name"].map({n: i for i, n in enumerate(names)}),
@@ -185,13 +190,7 @@ def fair_comparison(
             if not (grid.index.equals(meta.index) and grid.columns.equals(meta.columns)):
                 raise ValueError(f"{method} and meta are not scored on the same seeds and units")
             out += _compared(method, key, grid, meta - grid, confidence, samples, rng)
-    columns = {
-        "name": "method",
-        "difference_deg": "meta_minus_deg",
-        "difference_low_deg": "meta_minus_low_deg",
-        "difference_high_deg": "meta_minus_high_deg",
-    }
-    return _table(out, list(methods), columns)[list(FAIR_COLUMNS)]
+    return _table(out, list(methods), "method", "meta_minus")[list(FAIR_COLUMNS)]
 
 
 DEFAULT = "default"  # the ablation column's value for the study's own meta-learned network
@@ -246,10 +245,4 @@ def ablation_comparison(
             if not (grid.index.equals(base.index) and grid.columns.equals(base.columns)):
                 raise ValueError(f"ablation {name}: not scored on the default's units")
             out += _compared(name, key, grid, grid - base, confidence, samples, rng)
-    columns = {
-        "name": "ablation",
-        "difference_deg": "minus_default_deg",
-        "difference_low_deg": "minus_default_low_deg",
-        "difference_high_deg": "minus_default_high_deg",
-    }
-    return _table(out, list(networks), columns)[list(ABLATION_COLUMNS)]
+    return _table(out, list(networks), "ablation", "minus_default")[list(ABLATION_COLUMNS)]
