@@ -27,7 +27,7 @@ BONES = [
 LEFT, RIGHT, MIDDLE, BOX = (180, 119, 31), (40, 39, 214), (80, 80, 80), (44, 160, 44)
 
 
-def _colour(a: str, b: str) -> tuple[int, int, int]:
+def bone_colour(a: str, b: str) -> tuple[int, int, int]:
     if a.startswith("left") and b.startswith("left"):
         return LEFT
     if a.startswith("right") and b.startswith("right"):
@@ -50,7 +50,7 @@ def draw(frame: np.ndarray, image_xy: np.ndarray, box: np.ndarray, label: str) -
                 frame,
                 tuple(pixels[LANDMARK[a]]),
                 tuple(pixels[LANDMARK[b]]),
-                _colour(a, b),
+                bone_colour(a, b),
                 scale + 1,
                 cv2.LINE_AA,
             )

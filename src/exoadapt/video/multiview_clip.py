@@ -111,6 +111,25 @@ def bridge_landmarks(
     return points, confidence
 
 
+def clean_in_time(
+    points: np.ndarray,
+    confidence: np.ndarray,
+    fps: float,
+    temporal: TemporalSettings,
+    max_gap_s: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steps 1 and 2 of the module doc on (T, L, 3) ``points`` and (T, L) ``confidence``:
+    the points and confidence with outliers in time dropped and short gaps bridged, and
+    the (T, L) outliers."""
+    points = np.array(points, dtype=np.float64)
+    confidence = np.array(confidence, dtype=np.float64)
+    outliers = drop_outliers(points, max(1, round(temporal.window_s * fps)), temporal)
+    points[outliers] = np.nan
+    confidence[outliers] = 0.0
+    points, confidence = bridge_landmarks(points, confidence, int(max_gap_s * fps))
+    return points, confidence, outliers
+
+
 def up_rotation(points: np.ndarray, found: np.ndarray, source: str | Path) -> np.ndarray:
     """The proper rotation (3, 3) from the calibration's world to y up: its axis nearest
     the median direction from the ankles' midpoint to the shoulders' becomes +y."""
@@ -148,13 +167,9 @@ def multiview_to_clip(
     meta: ClipMeta,
 ) -> MotionClip:
     """The person as a MotionClip (module doc); ``meta``'s extra gains the steps' facts."""
-    points = person.points.astype(np.float64)
-    confidence = person.confidence.astype(np.float64)
-    half_window = max(1, round(temporal.window_s * fps))
-    outliers = drop_outliers(points, half_window, temporal)
-    points[outliers] = np.nan
-    confidence[outliers] = 0.0
-    points, confidence = bridge_landmarks(points, confidence, int(settings.max_gap_s * fps))
+    points, confidence, outliers = clean_in_time(
+        person.points, person.confidence, fps, temporal, settings.max_gap_s
+    )
     found = np.isfinite(points[:, NEEDED_LANDMARKS]).all(axis=(1, 2))
     if found.mean() < settings.min_found_fraction:
         raise InputError(

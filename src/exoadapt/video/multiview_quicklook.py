@@ -17,7 +17,7 @@ import numpy as np
 from exoadapt.io import atomic_write_with
 from exoadapt.video.blazepose import LANDMARK
 from exoadapt.video.calibration import CameraCalibration
-from exoadapt.video.contact_sheet import BONES, _colour
+from exoadapt.video.contact_sheet import BONES, bone_colour
 from exoadapt.video.multiview import Reconstruction, View
 from exoadapt.video.multiview_run import ARMS, elbow_flexion_deg
 
@@ -81,7 +81,7 @@ def contact_sheet(
                 pa, pb = projected[LANDMARK[a]], projected[LANDMARK[b]]
                 if np.isfinite(pa).all() and np.isfinite(pb).all():
                     start, end = tuple(int(v) for v in pa), tuple(int(v) for v in pb)
-                    cv2.line(image, start, end, _colour(a, b), 3 * scale, cv2.LINE_AA)
+                    cv2.line(image, start, end, bone_colour(a, b), 3 * scale, cv2.LINE_AA)
             pixels = view.pixels()
             for track in track_ids:
                 k = int(np.flatnonzero(view.people.track_ids == track)[0])

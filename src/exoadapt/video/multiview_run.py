@@ -20,12 +20,7 @@ from exoadapt.motion.clip import ClipMeta, MotionClip, portable_path, sha256_of,
 from exoadapt.video.calibration import read_calibration
 from exoadapt.video.landmarks import read_people
 from exoadapt.video.multiview import Multiview, MultiviewSettings, View, reconstruct
-from exoadapt.video.multiview_clip import (
-    TemporalSettings,
-    bridge_landmarks,
-    drop_outliers,
-    multiview_to_clip,
-)
+from exoadapt.video.multiview_clip import TemporalSettings, clean_in_time, multiview_to_clip
 from exoadapt.video.to_smpl import VideoSettings
 
 HIPS = (23, 24)
@@ -117,19 +112,31 @@ def elbow_flexion_deg(points: np.ndarray) -> dict[str, np.ndarray]:
     return flexion
 
 
-def _cleaned(points: np.ndarray, fps: float, temporal: TemporalSettings, max_gap_s: float):
-    """The landmarks as the clip takes them before smoothing: outliers in time dropped,
-    short gaps bridged."""
-    points = points.copy()
-    points[drop_outliers(points, max(1, round(temporal.window_s * fps)), temporal)] = np.nan
-    bridged, _ = bridge_landmarks(points, np.ones(points.shape[:2]), int(max_gap_s * fps))
-    return bridged
+def triangulated_flexion(
+    points: np.ndarray, fps: float, temporal: TemporalSettings, max_gap_s: float
+) -> dict[str, np.ndarray]:
+    """``elbow_flexion_deg`` of triangulated landmarks as the clip takes them before
+    smoothing (``multiview_clip.clean_in_time``)."""
+    cleaned, _, _ = clean_in_time(points, np.ones(points.shape[:2]), fps, temporal, max_gap_s)
+    return elbow_flexion_deg(cleaned)
+
+
+def _against(flexion: dict[str, np.ndarray], reference: dict[str, np.ndarray]) -> dict:
+    """Per arm the RMS difference (deg) of ``flexion`` from ``reference`` over the frames
+    both have (None without any), and that number of frames."""
+    record: dict[str, Any] = {}
+    for arm in ARMS:
+        both = np.isfinite(flexion[arm]) & np.isfinite(reference[arm])
+        rms = np.sqrt(np.mean((flexion[arm][both] - reference[arm][both]) ** 2))
+        record[f"{arm}_elbow_rms_deg"] = round(float(rms), 2) if both.any() else None
+        record[f"{arm}_frames"] = int(both.sum())
+    return record
 
 
 def leave_one_camera_out(
     views: Sequence[View],
     readings: Sequence[Any],
-    reference: np.ndarray,
+    reference: dict[str, np.ndarray],
     follow: str,
     follow_point: Sequence[float],
     settings: MultiviewSettings,
@@ -138,9 +145,8 @@ def leave_one_camera_out(
     fps: float,
 ) -> list[dict[str, Any]]:
     """For each camera left out, the followed person's elbow flexion from the others
-    against ``reference`` (the landmarks from every view): RMS difference per arm (deg)
-    over the frames both have, or why the rest could not be reconstructed."""
-    full = elbow_flexion_deg(_cleaned(reference, fps, temporal, max_gap_s))
+    against ``reference`` (``triangulated_flexion`` from every view): RMS difference per
+    arm (deg) over the frames both have, or why the rest could not be reconstructed."""
     out = []
     for left_out in range(len(views)):
         rest = [view for index, view in enumerate(views) if index != left_out]
@@ -154,43 +160,26 @@ def leave_one_camera_out(
             out.append({**record, "error": str(error)})
             continue
         person = subset.people[choose_person(subset, follow, follow_point)]
-        flexion = elbow_flexion_deg(_cleaned(person.points, fps, temporal, max_gap_s))
-        for arm in ARMS:
-            both = np.isfinite(flexion[arm]) & np.isfinite(full[arm])
-            rms = np.sqrt(np.mean((flexion[arm][both] - full[arm][both]) ** 2))
-            record[f"{arm}_elbow_rms_deg"] = round(float(rms), 2) if both.any() else None
-            record[f"{arm}_frames"] = int(both.sum())
-        out.append(record)
+        flexion = triangulated_flexion(person.points, fps, temporal, max_gap_s)
+        out.append({**record, **_against(flexion, reference)})
     return out
 
 
 def monocular_against_views(
-    views: Sequence[View],
-    tracks: Sequence[Sequence[int]],
-    reference: np.ndarray,
-    fps: float,
-    temporal: TemporalSettings,
-    max_gap_s: float,
+    views: Sequence[View], tracks: Sequence[Sequence[int]], reference: dict[str, np.ndarray]
 ) -> list[dict[str, Any]]:
     """For each view, the followed person's elbow flexion from that view alone (BlazePose's
-    world landmarks of their track, the monocular path's input) against the one
-    triangulated from every view: RMS difference per arm (deg). ``tracks``: per view the
-    person's track ids."""
-    full = elbow_flexion_deg(_cleaned(reference, fps, temporal, max_gap_s))
+    world landmarks of their track, the monocular path's input) against ``reference``
+    (``triangulated_flexion`` from every view): RMS difference per arm (deg). ``tracks``:
+    per view the person's track ids."""
     out = []
     for view, ids in zip(views, tracks, strict=True):
-        record: dict[str, Any] = {"camera": view.camera}
-        world = np.full(reference.shape, np.nan)
+        world = np.full(view.people.world.shape[1:], np.nan)
         for track in ids:
             k = int(np.flatnonzero(view.people.track_ids == track)[0])
             found = view.people.source_pass[k] != 0
             world[found] = view.people.world[k, found]
-        flexion = elbow_flexion_deg(world)
-        for arm in ARMS:
-            both = np.isfinite(flexion[arm]) & np.isfinite(full[arm])
-            rms = np.sqrt(np.mean((flexion[arm][both] - full[arm][both]) ** 2))
-            record[f"{arm}_elbow_rms_deg"] = round(float(rms), 2) if both.any() else None
-        out.append(record)
+        out.append({"camera": view.camera, **_against(elbow_flexion_deg(world), reference)})
     return out
 
 
@@ -255,26 +244,13 @@ def run_multiview(
         source=files.calibration,
         meta=meta,
     )
-    cameras_out = leave_one_camera_out(
-        views,
-        readings,
-        reconstruction.people[index].points,
-        follow,
-        follow_point,
-        settings,
-        temporal,
-        video_settings.max_gap_s,
-        reconstruction.fps,
-    )
     followed = reconstruction.people[index]
-    monocular = monocular_against_views(
-        views,
-        followed.tracks,
-        followed.points,
-        reconstruction.fps,
-        temporal,
-        video_settings.max_gap_s,
+    fps, max_gap_s = reconstruction.fps, video_settings.max_gap_s
+    reference = triangulated_flexion(followed.points, fps, temporal, max_gap_s)
+    cameras_out = leave_one_camera_out(
+        views, readings, reference, follow, follow_point, settings, temporal, max_gap_s, fps
     )
+    monocular = monocular_against_views(views, followed.tracks, reference)
     report = {
         "calibration": portable_path(files.calibration),
         "reading": reconstruction.calibration.interpretation,

@@ -138,9 +138,10 @@ def multiview_sources(
             raise InputError(
                 source, f"rule {follow!r}, not one of {list(MULTIVIEW_RULES)}", f"{key}.follow"
             )
-        point = tuple(float(v) for v in follow_block.get("point", (0.0, 0.0, 0.0)))
-        if len(point) != 3:
-            raise InputError(source, f"point needs x, y, z, got {point}", f"{key}.follow.point")
+        given = [float(v) for v in follow_block.get("point", (0.0, 0.0, 0.0))]
+        if len(given) != 3:
+            raise InputError(source, f"point needs x, y, z, got {given}", f"{key}.follow.point")
+        point = (given[0], given[1], given[2])
         offsets = entry.get("offsets_frames")
         if offsets is not None and (
             len(offsets) != len(videos) or any(int(o) < 0 for o in offsets)
@@ -159,7 +160,7 @@ def multiview_sources(
                 performer=entry["performer"],
                 task=entry.get("task"),
                 follow=follow,
-                follow_point=point,  # type: ignore[arg-type]
+                follow_point=point,
                 offsets_frames=tuple(int(o) for o in offsets) if offsets is not None else None,
             )
         )
