@@ -114,10 +114,12 @@ def test_dilated_convolutions_are_causal_and_the_last_step_sees_the_whole_window
 @pytest.mark.parametrize("config", [SMALL, NetworkConfig()], ids=["small", "default"])
 def test_the_matrix_product_convolutions_are_the_library_convolutions(config):
     """The channels-last products compute what nn.Conv1d does on the padded window (values
-    and every gradient), up to the order of the floating-point sums."""
-    predictor = network(config).predictor
+    and every gradient), up to the order of the floating-point sums. In double precision:
+    a weight's gradient sums hundreds of products, and in single precision the two orders of
+    summation can differ by more than float32's default tolerance."""
+    predictor = network(config).predictor.double()
     x, _ = windows(16, config)
-    x.requires_grad_(True)
+    x = x.double().requires_grad_(True)
     channels_first = x.transpose(1, 2)
 
     def library(conv, h, pad):
