@@ -119,8 +119,17 @@ def assert_stopped_cleanly(summary, paths, device, onset: float, reason: str) ->
     return {"cycles": len(after) - 1, "stop_ms": (stopped - onset) * 1e3}
 
 
+# Faults other than the bus's own are tested with a stale-telemetry limit this long: the
+# emulator answers from a thread of the test's process, and on a loaded machine one reply
+# can come 45 ms late, which the device file's 2 periods (40 ms) rightly stop for, before
+# the fault under test is injected.
+UNRELATED_REPLY_TIMEOUT_S = 10 * PERIOD_S
+
+
 def run_with(tmp_path, replay, inject, reason, firmware="v2", **changes):
     device = scaled_device(firmware)
+    if reason not in ("stale_telemetry", "no_telemetry"):
+        changes.setdefault("reply_timeout_s", UNRELATED_REPLY_TIMEOUT_S)
     injector = Injector(inject)
     try:
         summary = run_session(
