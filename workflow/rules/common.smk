@@ -9,7 +9,12 @@ from exoadapt.errors import InputError
 from exoadapt.paths import file_digest, input_path
 from exoadapt.motion.library import SYNTHETIC_SOURCE, synthetic_plan
 from exoadapt.motion.sources import ELBOW_TRUTH_FORMATS, real_sources
-from exoadapt.video.sources import multiview_sources, video_settings, video_sources
+from exoadapt.video.sources import (
+    VIDEO_SOURCE,
+    multiview_sources,
+    video_settings,
+    video_sources,
+)
 from exoadapt.schema import describe, validation_error_in
 
 REPO = Path(workflow.basedir)
@@ -111,6 +116,14 @@ try:
     }
 except InputError as failure:
     raise WorkflowError(str(failure)) from None
+# Every real recording of the study, motion capture and video, by (source, clip), each kind
+# in config order: what the motion index, retargeting, the person models, the dataset's
+# shards, the quick looks, the sessions' recorded intents and the real-recording evaluation
+# take.
+REAL_RECORDINGS = {
+    **REAL_SOURCES,
+    **{(VIDEO_SOURCE, clip): entry for clip, entry in VIDEO_CLIPS.items()},
+}
 VIDEO_SETTINGS = video_settings(config["video"]["settings"])
 POSE_PYTHON = REPO / ".venv-pose" / "bin" / "python"
 ESTIMATOR_CODE_DIGEST = file_digest(
@@ -120,12 +133,8 @@ ESTIMATOR_CODE_DIGEST = file_digest(
 SYNTHETIC_CLIPS = [
     f"results/motion/{SYNTHETIC_SOURCE}/{name}.npz" for name in SYNTHETIC.all_clip_names()
 ]
-REAL_CLIPS = [entry.output for entry in REAL_SOURCES.values()] + [
-    entry.output for entry in VIDEO_CLIPS.values()
-]
-MOTION_SOURCES = sorted({SYNTHETIC_SOURCE, *(s for s, _ in REAL_SOURCES), *(
-    ["video"] if VIDEO_CLIPS else []
-)})
+REAL_CLIPS = [entry.output for entry in REAL_RECORDINGS.values()]
+MOTION_SOURCES = sorted({SYNTHETIC_SOURCE, *(source for source, _ in REAL_RECORDINGS)})
 def retarget_outputs(motion_clips):
     return [
         path.replace("results/motion/", "results/retarget/", 1).replace(".npz", suffix)
@@ -167,8 +176,7 @@ def person_model(performer):
 
 
 def recording_performer(source, clip):
-    entry = VIDEO_CLIPS[clip] if source == "video" else REAL_SOURCES[(source, clip)]
-    return entry.performer
+    return REAL_RECORDINGS[(source, clip)].performer
 
 
 def recording_model_input(wildcards):
@@ -181,7 +189,7 @@ PERSON_MODELS = sorted(
     {person_model(p) for p in SYNTHETIC.performers}
     | {
         person_model(entry.performer)
-        for entry in [*REAL_SOURCES.values(), *VIDEO_CLIPS.values()]
+        for entry in REAL_RECORDINGS.values()
         if entry.performer in CATALOGUE.cohort.ids
     }
 )

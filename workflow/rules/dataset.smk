@@ -32,7 +32,7 @@ DATASET_SHARDS = planned_shards(
     [(performer, task) for performer in SYNTHETIC.performers for task in SYNTHETIC.tasks]
     + [
         (entry.performer, entry.task)
-        for entry in [*REAL_SOURCES.values(), *VIDEO_CLIPS.values()]
+        for entry in REAL_RECORDINGS.values()
         if entry.task is not None
     ],
 )

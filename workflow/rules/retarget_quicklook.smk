@@ -3,14 +3,11 @@
 # clip's ground truth where it has one (PNG).
 
 from exoadapt.retarget.quicklook_clips import quicklook_clips
-from exoadapt.video.sources import VIDEO_SOURCE
 
 try:
     RETARGET_QUICKLOOK = quicklook_clips(
         config["retarget"]["quicklook"],
-        {(SYNTHETIC_SOURCE, name) for name in SYNTHETIC.all_clip_names()}
-        | set(REAL_SOURCES)
-        | {(VIDEO_SOURCE, clip) for clip in VIDEO_CLIPS},
+        {(SYNTHETIC_SOURCE, name) for name in SYNTHETIC.all_clip_names()} | set(REAL_RECORDINGS),
         _config_sources(),
     )
 except InputError as failure:

@@ -76,7 +76,7 @@ try:
         CATALOGUE.tasks.ids,
         [
             f"{Path(entry.output).parent.name}/{Path(entry.output).stem}"
-            for entry in [*REAL_SOURCES.values(), *VIDEO_CLIPS.values()]
+            for entry in REAL_RECORDINGS.values()
         ],
     )
 except ValueError as failure:

@@ -229,7 +229,7 @@ rule sweep:
 # scored as the protocol on real human motion (evaluation.real_recordings).
 EVALUATION_REAL_CLIPS = [
     entry.output
-    for entry in [*REAL_SOURCES.values(), *VIDEO_CLIPS.values()]
+    for entry in REAL_RECORDINGS.values()
     if entry.task is None and config["evaluation"].get("real_recordings", True)
 ]
 EVALUATION_OUTPUTS = {
