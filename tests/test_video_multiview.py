@@ -37,6 +37,7 @@ from exoadapt.video.multiview_clip import (
 from exoadapt.video.multiview_run import (
     MultiviewInputs,
     aligned_views,
+    checked_flexion,
     choose_person,
     elbow_flexion_deg,
     run_multiview,
@@ -320,6 +321,23 @@ def test_the_rule_writes_the_mans_clip_and_a_report_of_the_views_agreement(demo_
     for record in report["leave_one_camera_out"]:
         assert "error" in record or record["left_elbow_rms_deg"] >= 0
     assert [r["camera"] for r in report["monocular_against_views"]] == list(CAMERAS)
+    for every, checked in zip(
+        report["monocular_against_views"], report["monocular_against_checked_views"], strict=True
+    ):
+        for arm in ("left", "right"):  # a subset of the frames
+            assert 0 < checked[f"{arm}_frames"] < every[f"{arm}_frames"]
+
+
+def test_a_flexion_is_checked_only_where_three_views_agree_on_the_whole_arm():
+    flexion = {"left": np.array([10.0, 20.0, 30.0]), "right": np.array([1.0, 2.0, 3.0])}
+    used = np.zeros((4, 3, 33), dtype=bool)
+    used[:3, :, [11, 13, 15]] = True  # the left arm: three views in every frame
+    used[2, 1, 13] = False  # but only two for its elbow in frame 1
+    used[:, :, [12, 14, 16]] = True
+    used[1:, 2, 16] = False  # the right wrist: one view in frame 2
+    checked = checked_flexion(flexion, used)
+    np.testing.assert_array_equal(checked["left"], [10.0, np.nan, 30.0])
+    np.testing.assert_array_equal(checked["right"], [1.0, 2.0, np.nan])
 
 
 def test_elbow_flexion_is_zero_straight_and_ninety_at_a_right_angle():

@@ -183,6 +183,24 @@ def monocular_against_views(
     return out
 
 
+# Two views always agree on a point up to the epipolar error, so only a third view checks
+# it: a frame's flexion counts as checked where each of the arm's three landmarks was
+# triangulated from at least this many views.
+CHECKED_VIEWS = 3
+
+
+def checked_flexion(
+    flexion: dict[str, np.ndarray], used: np.ndarray, min_views: int = CHECKED_VIEWS
+) -> dict[str, np.ndarray]:
+    """``flexion`` (per arm, (T,)) where the arm's shoulder, elbow and wrist were each
+    triangulated from ``min_views`` views or more (``used``: (V, T, 33)), NaN elsewhere."""
+    views = used.sum(axis=0)
+    return {
+        arm: np.where((views[:, list(landmarks)] >= min_views).all(axis=1), flexion[arm], np.nan)
+        for arm, landmarks in ARMS.items()
+    }
+
+
 def reprojection_summary(reconstruction: Multiview) -> list[dict[str, Any]]:
     out = []
     for index, person in enumerate(reconstruction.people):
@@ -251,6 +269,9 @@ def run_multiview(
         views, readings, reference, follow, follow_point, settings, temporal, max_gap_s, fps
     )
     monocular = monocular_against_views(views, followed.tracks, reference)
+    monocular_checked = monocular_against_views(
+        views, followed.tracks, checked_flexion(reference, followed.used)
+    )
     report = {
         "calibration": portable_path(files.calibration),
         "reading": reconstruction.calibration.interpretation,
@@ -260,6 +281,9 @@ def run_multiview(
         "bone_length_cv": clip.meta.extra["bone_length_cv"],
         "leave_one_camera_out": cameras_out,
         "monocular_against_views": monocular,
+        # The same over the frames a third view checks (CHECKED_VIEWS): the monocular
+        # error without the two-view frames' own.
+        "monocular_against_checked_views": monocular_checked,
         "affinities": list(reconstruction.affinities),
     }
     write_clip(clip, clip_out)
