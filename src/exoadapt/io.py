@@ -4,6 +4,7 @@ without unpickling."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from collections.abc import Callable, Collection, Iterator
@@ -36,6 +37,19 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 def atomic_write_text(path: str | Path, text: str) -> None:
     with atomic_path(path) as temporary:
         temporary.write_text(text, encoding="utf-8")
+
+
+def without_non_finite(value: Any) -> Any:
+    """``value`` (nested dicts, lists, tuples) with every NaN or infinite float as None: JSON
+    has no NaN, and an undefined number (an interval of one unit, a reading that
+    triangulated nothing) is written as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {key: without_non_finite(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [without_non_finite(item) for item in value]
+    return value
 
 
 def atomic_write_json(path: str | Path, document: Any) -> None:

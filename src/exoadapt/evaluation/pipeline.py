@@ -17,7 +17,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -44,7 +43,7 @@ from exoadapt.evaluation.settings import (
     WALLTIME_METHOD,
     EvaluationSettings,
 )
-from exoadapt.io import atomic_path, atomic_write_json, atomic_write_with
+from exoadapt.io import atomic_path, atomic_write_json, atomic_write_with, without_non_finite
 from exoadapt.meta.checkpoint import read_model_file
 from exoadapt.model.rollout import VelocityRule
 from exoadapt.motion.clip import sha256_of
@@ -372,17 +371,6 @@ def _precomputed_baselines(path: Path, provenance: dict[str, Any]) -> pd.DataFra
     return rows
 
 
-def _without_nan(value: Any) -> Any:
-    """JSON has no NaN: an undefined interval bound (one unit) becomes null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _without_nan(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_without_nan(v) for v in value]
-    return value
-
-
 def run_evaluation(
     files: EvaluationFiles, settings: EvaluationSettings, seed: int, dpi: int, threads: int = 1
 ) -> dict[str, Any]:
@@ -455,7 +443,7 @@ def run_evaluation(
         "excluded": [{"trajectory": t, "why": why} for t, why in excluded],
         "provenance": provenance,
     }
-    document = _without_nan(document)
+    document = without_non_finite(document)
     with atomic_path(files.per_trajectory) as temporary:
         per_trajectory.to_csv(temporary, index=False, float_format="%.9g")
     with atomic_path(files.table) as temporary:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from exoadapt.errors import InputError
-from exoadapt.io import atomic_write_json
+from exoadapt.io import atomic_write_json, without_non_finite
 from exoadapt.motion.clip import ClipMeta, MotionClip, portable_path, sha256_of, write_clip
 from exoadapt.video.calibration import read_calibration
 from exoadapt.video.landmarks import read_people
@@ -287,19 +287,8 @@ def run_multiview(
         "affinities": list(reconstruction.affinities),
     }
     write_clip(clip, clip_out)
-    atomic_write_json(report_out, _finite(report))
+    atomic_write_json(report_out, without_non_finite(report))
     return clip
-
-
-def _finite(value: Any) -> Any:
-    """JSON without NaN or infinity (a reading that triangulated nothing)."""
-    if isinstance(value, float):
-        return value if np.isfinite(value) else None
-    if isinstance(value, dict):
-        return {key: _finite(item) for key, item in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(item) for item in value]
-    return value
 
 
 def run_quicklook(
