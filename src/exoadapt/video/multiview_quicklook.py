@@ -19,7 +19,7 @@ from exoadapt.video.blazepose import LANDMARK
 from exoadapt.video.calibration import CameraCalibration
 from exoadapt.video.contact_sheet import BONES, bone_colour
 from exoadapt.video.multiview import Reconstruction, View
-from exoadapt.video.multiview_run import ARMS, elbow_flexion_deg
+from exoadapt.video.multiview_run import ARMS, elbow_flexion_deg, monocular_world
 
 DETECTION = (44, 160, 44)  # BGR green
 TILE_HEIGHT = 360
@@ -119,12 +119,7 @@ def elbow_plot(
     figure, axes = plt.subplots(1, len(ARMS), figsize=(10, 3.4), sharey=True)
     for axis, arm in zip(axes, ARMS, strict=True):
         for view, track_ids in zip(views, person.tracks, strict=True):
-            world = np.full(person.points.shape, np.nan)
-            for track in track_ids:
-                k = int(np.flatnonzero(view.people.track_ids == track)[0])
-                found = view.people.source_pass[k] != 0
-                world[found] = view.people.world[k, found]
-            flexion = elbow_flexion_deg(world)[arm]
+            flexion = elbow_flexion_deg(monocular_world(view, track_ids))[arm]
             axis.plot(times, flexion, lw=0.9, alpha=0.7, label=f"{view.camera} alone")
         axis.plot(times, triangulated[arm], color="black", lw=2.0, label="all views")
         axis.set_title(f"{arm} elbow")

@@ -172,15 +172,24 @@ def monocular_against_views(
     world landmarks of their track, the monocular path's input) against ``reference``
     (``triangulated_flexion`` from every view): RMS difference per arm (deg). ``tracks``:
     per view the person's track ids."""
-    out = []
-    for view, ids in zip(views, tracks, strict=True):
-        world = np.full(view.people.world.shape[1:], np.nan)
-        for track in ids:
-            k = int(np.flatnonzero(view.people.track_ids == track)[0])
-            found = view.people.source_pass[k] != 0
-            world[found] = view.people.world[k, found]
-        out.append({"camera": view.camera, **_against(elbow_flexion_deg(world), reference)})
-    return out
+    return [
+        {
+            "camera": view.camera,
+            **_against(elbow_flexion_deg(monocular_world(view, ids)), reference),
+        }
+        for view, ids in zip(views, tracks, strict=True)
+    ]
+
+
+def monocular_world(view: View, track_ids: Sequence[int]) -> np.ndarray:
+    """(T, 33, 3) BlazePose world landmarks of a person's tracks in one view (the monocular
+    path's input), NaN in the frames none of them was found."""
+    world = np.full(view.people.world.shape[1:], np.nan)
+    for track in track_ids:
+        k = int(np.flatnonzero(view.people.track_ids == track)[0])
+        found = view.people.source_pass[k] != 0
+        world[found] = view.people.world[k, found]
+    return world
 
 
 # Two views always agree on a point up to the epipolar error, so only a third view checks

@@ -83,7 +83,8 @@ class MultiviewClipSource:
     """One recording of synchronised calibrated views (config video.multiview), to one
     person's clip: the person chosen by ``follow`` among those reconstructed (rule
     ``most_seen``: seen in the most frames of every view together; ``central``: whose median
-    pelvis lies nearest the calibration's origin, e.g. a force platform)."""
+    hip midpoint lies nearest ``follow_point``, in the calibration's world in metres, e.g.
+    the middle of a force platform)."""
 
     clip: str
     videos: tuple[Path, ...]
