@@ -77,6 +77,23 @@ rule video_contact_sheet:
 # (the estimator's --people), then one person triangulated across the views to SMPL-24
 # (exoadapt.video.multiview), with a report of how well the views agreed.
 
+# What reconstructing a recording needs, for the clip and its quick look alike.
+MULTIVIEW_RECONSTRUCTION_INPUTS = {
+    "people": lambda wildcards: [
+        multiview_entry(wildcards).people_file(camera)
+        for camera in multiview_entry(wildcards).cameras
+    ],
+    "calibration": lambda wildcards: multiview_entry(wildcards).calibration,
+    "videos": lambda wildcards: multiview_entry(wildcards).videos,
+}
+MULTIVIEW_RECONSTRUCTION_PARAMS = {
+    "cameras": lambda wildcards: list(multiview_entry(wildcards).cameras),
+    "follow": lambda wildcards: multiview_entry(wildcards).follow,
+    "follow_point": lambda wildcards: list(multiview_entry(wildcards).follow_point),
+    "offsets": lambda wildcards: multiview_entry(wildcards).offsets_frames,
+    "settings": config["video"]["multiview_settings"],
+}
+
 
 rule multiview_people:
     input:
@@ -103,25 +120,16 @@ rule multiview_people:
 
 rule multiview_to_smpl:
     input:
-        people=lambda wildcards: [
-            multiview_entry(wildcards).people_file(camera)
-            for camera in multiview_entry(wildcards).cameras
-        ],
-        calibration=lambda wildcards: multiview_entry(wildcards).calibration,
-        videos=lambda wildcards: multiview_entry(wildcards).videos,
+        **MULTIVIEW_RECONSTRUCTION_INPUTS,
     output:
         clip="results/motion/multiview/{clip}.npz",
         report="results/video/multiview/{clip}/reconstruction.json",
     wildcard_constraints:
         clip="|".join(MULTIVIEW_CLIPS) or "no-multiview",
     params:
-        cameras=lambda wildcards: list(multiview_entry(wildcards).cameras),
+        **MULTIVIEW_RECONSTRUCTION_PARAMS,
         performer=lambda wildcards: multiview_entry(wildcards).performer,
         task=lambda wildcards: multiview_entry(wildcards).task,
-        follow=lambda wildcards: multiview_entry(wildcards).follow,
-        follow_point=lambda wildcards: list(multiview_entry(wildcards).follow_point),
-        offsets=lambda wildcards: multiview_entry(wildcards).offsets_frames,
-        settings=config["video"]["multiview_settings"],
         video_settings=VIDEO_SETTINGS.to_params(),
     log:
         "results/logs/video/multiview/{clip}/to_smpl.log",
@@ -145,12 +153,7 @@ rule multiview:
 
 rule multiview_quicklook:
     input:
-        people=lambda wildcards: [
-            multiview_entry(wildcards).people_file(camera)
-            for camera in multiview_entry(wildcards).cameras
-        ],
-        calibration=lambda wildcards: multiview_entry(wildcards).calibration,
-        videos=lambda wildcards: multiview_entry(wildcards).videos,
+        **MULTIVIEW_RECONSTRUCTION_INPUTS,
     output:
         sheet=report(
             "results/video/multiview/{clip}/contact_sheet.png",
@@ -161,11 +164,7 @@ rule multiview_quicklook:
     wildcard_constraints:
         clip="|".join(MULTIVIEW_CLIPS) or "no-multiview",
     params:
-        cameras=lambda wildcards: list(multiview_entry(wildcards).cameras),
-        follow=lambda wildcards: multiview_entry(wildcards).follow,
-        follow_point=lambda wildcards: list(multiview_entry(wildcards).follow_point),
-        offsets=lambda wildcards: multiview_entry(wildcards).offsets_frames,
-        settings=config["video"]["multiview_settings"],
+        **MULTIVIEW_RECONSTRUCTION_PARAMS,
     log:
         "results/logs/video/multiview/{clip}/quicklook.log",
     benchmark:
