@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 from scipy.signal import savgol_filter
 
-from exoadapt.smoothing import noise_sigma, savgol_trace, sure_savgol, sure_savgol_many
+from exoadapt.smoothing import (
+    noise_sigma,
+    savgol_trace,
+    savgol_with_gaps,
+    sure_savgol,
+    sure_savgol_many,
+)
 
 WINDOWS = tuple(range(5, 40, 2))
 
@@ -101,3 +107,25 @@ def test_blocks_smoothed_together_get_their_own_windows_and_the_same_numbers_as_
         assert smoothed.tobytes() == alone.tobytes()  # bit for bit, not approximately
         assert sure_savgol(block, sigma, WINDOWS, 2)[0].tobytes() == alone.tobytes()
     assert sure_savgol_many([], sigma, WINDOWS, 2) == []
+
+
+def test_savgol_with_gaps_is_savitzky_golay_where_nothing_is_missing():
+    rng = np.random.default_rng(3)
+    points = np.cumsum(rng.normal(0, 0.01, (60, 2, 3)), axis=0)
+    fitted = savgol_with_gaps(points, 5, 2, max_gap=3)
+    reference = savgol_filter(points, 11, 2, axis=0)
+    np.testing.assert_allclose(fitted[5:-5], reference[5:-5], atol=1e-10)
+
+
+def test_savgol_with_gaps_fills_short_holes_and_leaves_long_ones():
+    t = np.arange(40, dtype=float)
+    quadratic = np.stack([0.01 * t**2, -0.3 * t, np.full_like(t, 2.0)], axis=1)[:, None]
+    points = quadratic.copy()
+    points[10:13] = np.nan  # 3 frames: filled
+    points[25:31] = np.nan  # 6 frames: left
+    points[:2] = np.nan  # at the start: left
+    fitted = savgol_with_gaps(points, 4, 2, max_gap=3)
+    known = np.r_[2:25, 31:40]
+    np.testing.assert_allclose(fitted[known], quadratic[known], atol=1e-9)
+    np.testing.assert_allclose(fitted[10:13], quadratic[10:13], atol=1e-9)  # exact: a quadratic
+    assert np.isnan(fitted[25:31]).all() and np.isnan(fitted[:2]).all()

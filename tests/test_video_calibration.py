@@ -19,7 +19,15 @@ from exoadapt.video.calibration import (
     read_qca,
     write_toml,
 )
-from exoadapt.video.triangulation import choose_reading, reprojection_errors, triangulate
+from exoadapt.video.triangulation import (
+    TrackSettings,
+    _viterbi,
+    choose_reading,
+    reprojection_errors,
+    triangulate,
+    triangulate_track,
+    view_subsets,
+)
 
 DEMO = REPO_ROOT / "resources" / "video_pose2sim_multiperson"
 QCA = DEMO / "calibration" / "Calib.qca.txt"
@@ -115,6 +123,60 @@ def test_unseen_and_zero_weight_views_are_left_out(lab):
     assert np.isnan(result.errors_px[0, :5]).all()
     pixels[2:, :5] = np.nan  # now only the zero-weight view and nothing else
     assert np.isnan(triangulate(lab, pixels, weights).points[:5]).all()
+
+
+def test_view_subsets_hold_every_combination_of_enough_views_most_first():
+    subsets = view_subsets(4, 2)
+    assert len(subsets) == 11  # 6 pairs, 4 triples, all four
+    assert subsets[0].all() and (np.diff(subsets.sum(axis=1)) <= 0).all()
+    assert len({tuple(s) for s in subsets}) == 11
+    assert view_subsets(3, 3).tolist() == [[True, True, True]]
+
+
+def _wrist_path(frames: int) -> np.ndarray:
+    """(T, 1, 3) a wrist moving 1.5 cm a frame over the platform."""
+    t = np.arange(frames)[:, None]
+    return (np.array([0.0, 0.0, 1.2]) + 0.015 * t * np.array([1.0, 0.5, 0.0]))[:, None]
+
+
+def test_continuity_tells_two_pairs_of_views_that_both_fit_apart(lab):
+    """In frames 10-19 cameras 3 and 4 both follow another person's wrist 40 cm away: the
+    pairs (1, 2) and (3, 4) each fit exactly, and only the path says which is right."""
+    frames = 30
+    wrist = _wrist_path(frames)
+    other = wrist + np.array([0.4, -0.1, 0.0])
+    pixels = np.stack([projected(lab, wrist[t]) for t in range(frames)], axis=1)  # (V, T, 1, 2)
+    for view in (2, 3):
+        pixels[view, 10:20] = [lab.cameras[view].project(other[t]) for t in range(10, 20)]
+    weights = np.ones(pixels.shape[:3])
+    weights[2:, 10:20] = 2.0  # the wrong views more confident than the right ones
+    costs = TrackSettings(step_scale_m=0.05)
+    result = triangulate_track(lab, pixels, weights, 8.0, 2, costs)
+    points = result.points.reshape(frames, 3)
+    np.testing.assert_allclose(points, wrist[:, 0], atol=1e-6)
+    used = result.used.reshape(4, frames)
+    assert used[:, :10].all() and used[:, 20:].all()
+    assert used[:2, 10:20].all() and not used[2:, 10:20].any()
+
+
+def test_frames_left_out_do_not_make_a_jump_free():
+    """A landmark found at 0 m, lost for a frame, then found both where it was and 1 m away
+    by a candidate that costs less: the path stays, because after the lost frame the move
+    is still counted from where it was last."""
+    frames = 7
+    candidates = np.full((2, frames, 1, 3), np.nan)
+    candidates[0, :, 0] = 0.0
+    candidates[1, 4:, 0] = [1.0, 0.0, 0.0]
+    unary = np.full((3, frames, 1), np.inf)
+    unary[0] = 1.0
+    unary[1, 4:] = 0.5  # more views agree on the wrong point
+    unary[:2, 3] = np.inf  # frame 3: nothing fits
+    unary[2] = 4.0  # leaving a frame out
+    path = _viterbi(candidates, unary, step_scale_m=0.05, jump_cost=16.0)[:, 0]
+    assert path.tolist() == [0, 0, 0, 2, 0, 0, 0]
+    # Once the wrong point is cheaper for long enough, the path does move (one jump).
+    unary[1, 4:] = -5.0
+    assert _viterbi(candidates, unary, 0.05, 16.0)[4:, 0].tolist() == [1, 1, 1]
 
 
 def test_the_reading_is_chosen_by_reprojection(readings, lab):

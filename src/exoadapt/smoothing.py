@@ -22,6 +22,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from exoadapt.timeseries import runs
+
 MAD_TO_SIGMA = 1.0 / 0.6745  # for Gaussian noise
 THIRD_DIFFERENCE_VARIANCE = 20.0  # var(e[t+3] - 3e[t+2] + 3e[t+1] - e[t]) / sigma^2
 
@@ -105,3 +107,44 @@ def sure_savgol_many(
         )
         for original, (_, window) in zip(originals, best, strict=True)
     ]
+
+
+def savgol_with_gaps(
+    points: np.ndarray, half_window: int, polyorder: int, max_gap: int
+) -> np.ndarray:
+    """Savitzky-Golay on samples with holes: each frame of ``points`` (T, L, 3) is the
+    value at that frame of the least-squares polynomial of degree ``polyorder`` through the
+    known samples (finite in all 3 coordinates) within ``half_window`` frames each side.
+    Away from holes and the ends this is the Savitzky-Golay filter (Savitzky and Golay
+    1964, Anal. Chem. 36:1627); holes need no interpolation first, so a bridged frame never
+    pulls on its neighbours. NaN where the window holds fewer than ``polyorder + 2``
+    samples, and in a hole longer than ``max_gap`` frames or at either end."""
+    points = np.asarray(points, dtype=np.float64)
+    known = np.isfinite(points).all(axis=-1)  # (T, L)
+    pad = ((half_window, half_window), (0, 0))
+    values = np.pad(np.where(known[..., None], points, 0.0), (*pad, (0, 0)))
+    windows = np.lib.stride_tricks.sliding_window_view(values, 2 * half_window + 1, axis=0)
+    weights = np.lib.stride_tricks.sliding_window_view(
+        np.pad(known, pad).astype(np.float64), 2 * half_window + 1, axis=0
+    )  # (T, L, W)
+    offsets = np.arange(-half_window, half_window + 1, dtype=np.float64)
+    powers = offsets[None, :] ** np.arange(polyorder + 1)[:, None]  # (P, W)
+    normal = np.einsum("tlw,pw,qw->tlpq", weights, powers, powers)
+    moments = np.einsum("tlw,pw,tlcw->tlpc", weights, powers, windows)
+    fits = (weights.sum(axis=-1) >= polyorder + 2) & _hole_at_most(known, max_gap)
+    with np.errstate(invalid="ignore", over="ignore"):
+        fits &= np.linalg.cond(normal) < 1e10  # the samples pin the polynomial down
+    out = np.full(points.shape, np.nan)
+    out[fits] = np.linalg.solve(normal[fits], moments[fits])[:, 0, :]
+    return out
+
+
+def _hole_at_most(known: np.ndarray, max_gap: int) -> np.ndarray:
+    """(T, L) True where a frame is known or lies in a hole of at most ``max_gap`` frames
+    with known frames on both sides."""
+    out = known.copy()
+    for landmark in range(known.shape[1]):
+        for start, stop in runs(~known[:, landmark]):
+            if start > 0 and stop < known.shape[0] and stop - start <= max_gap:
+                out[start:stop, landmark] = True
+    return out

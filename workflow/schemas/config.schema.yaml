@@ -198,6 +198,18 @@ properties:
             default: 20.0
             description: a calibration that fits the views worse is refused
           min_views: { type: integer, minimum: 2, default: 2 }
+          selection:
+            enum: [in_time, per_frame]
+            default: in_time
+            description: a landmark's views chosen jointly over the clip (continuity decides between pairs of views that both fit) or frame by frame (worst view dropped)
+          step_speed_m_s:
+            type: number
+            exclusiveMinimum: 0
+            default: 3.0
+            description: in_time, a move between frames at this speed costs as much as one view left out
+          view_cost: { type: number, exclusiveMinimum: 0, default: 1.0, description: "in_time: a view left out" }
+          gap_cost: { type: number, exclusiveMinimum: 0, default: 4.0, description: "in_time: a frame left out" }
+          jump_cost: { type: number, exclusiveMinimum: 0, default: 16.0, description: "in_time: the most one move between frames costs" }
           temporal:
             type: object
             additionalProperties: false

@@ -16,8 +16,14 @@ person it tracks, 2D landmarks in pixels with their visibility). Then:
    (``exoadapt.video.triangulation.best_reading``).
 3. Sides: per frame, the combination of views whose left and right are exchanged that
    reprojects best (BlazePose mislabels the sides of a person seen from behind).
-4. Triangulation per frame and landmark from every view that saw it, weighted by the
-   visibility, views past ``max_reprojection_px`` dropped (``triangulate``).
+4. Triangulation per landmark from the views that saw it, weighted by the visibility.
+   Every subset of at least ``min_views`` views that all reproject within
+   ``max_reprojection_px`` is a candidate, and the candidates are chosen jointly over the
+   clip (``triangulate_track``): fewer views, frames left out and jumps between frames
+   cost. Two views always agree up to the epipolar error, so in a frame that only two
+   pairs of views fit (one of them a view whose detection drifted onto the other person),
+   continuity is what tells them apart. ``selection: per_frame`` drops the worst view
+   frame by frame instead (``triangulate``).
 
 The result keeps, per landmark and frame, the views used and their reprojection errors;
 its confidence is the mean visibility of the views used, times the share of the views
@@ -35,7 +41,14 @@ from exoadapt.errors import InputError
 from exoadapt.video.blazepose import LANDMARK, LANDMARK_NAMES
 from exoadapt.video.calibration import Camera, CameraCalibration
 from exoadapt.video.landmarks import BLAZEPOSE_LANDMARKS, PeopleLandmarks
-from exoadapt.video.triangulation import ReadingCheck, best_reading, check_reading, triangulate
+from exoadapt.video.triangulation import (
+    ReadingCheck,
+    TrackSettings,
+    best_reading,
+    check_reading,
+    triangulate,
+    triangulate_track,
+)
 
 # Landmarks that associate and that check the calibration: the body's, not the face's
 # (ten face landmarks within a few centimetres would outweigh the limbs).
@@ -57,6 +70,16 @@ class MultiviewSettings:
     max_reprojection_px: float = 15.0  # a view farther off is dropped from a landmark
     max_median_reprojection_px: float = 20.0  # the calibration must fit at least this well
     min_views: int = 2
+    # How a landmark's views are chosen: "in_time", jointly over the clip
+    # (triangulation.triangulate_track, the costs below), or "per_frame", the worst view
+    # dropped while one is past max_reprojection_px (triangulation.triangulate).
+    selection: str = "in_time"
+    # The step scale: a landmark's displacement between frames at this speed costs 1.
+    # Balance reactions move the wrist at about 1-3 m/s; a 2-view point's noise is a few cm.
+    step_speed_m_s: float = 3.0
+    view_cost: float = 1.0  # a view left out
+    gap_cost: float = 4.0  # a frame left out: as much as 4 views, or a 2-step-scale move
+    jump_cost: float = 16.0  # the most a move costs: leaving 4 frames out is as dear
 
     def __post_init__(self) -> None:
         if not (self.max_epipolar_fraction > 0 and self.max_reprojection_px > 0):
@@ -65,6 +88,11 @@ class MultiviewSettings:
             raise ValueError(f"min_views >= 2 and min_common_frames >= 1: {self}")
         if not 0 <= self.min_visibility < 1:
             raise ValueError(f"min_visibility must be in [0, 1): {self}")
+        if self.selection not in ("in_time", "per_frame"):
+            raise ValueError(f"selection must be in_time or per_frame: {self}")
+        costs = (self.step_speed_m_s, self.view_cost, self.gap_cost, self.jump_cost)
+        if not all(np.isfinite(c) and c > 0 for c in costs):
+            raise ValueError(f"the selection's speed and costs must be positive: {self}")
 
 
 @dataclass(frozen=True)
@@ -346,7 +374,9 @@ def reconstruct(
     index = best_reading(readings, checks, settings.max_median_reprojection_px)
     calibration = readings[index]
     people, affinities = associations[index]
-    reconstructions = [_triangulated(views, calibration, person, settings) for person in people]
+    reconstructions = [
+        _triangulated(views, calibration, person, settings, fps) for person in people
+    ]
     return Multiview(
         calibration=calibration,
         reading_checks=tuple(checks),
@@ -419,19 +449,35 @@ def _triangulated(
     calibration: CameraCalibration,
     person: Person,
     settings: MultiviewSettings,
+    fps: float,
 ) -> Reconstruction:
     pixels, visibility = person_pixels(views, person)
     flips = mirror_sides(calibration, pixels, visibility, settings)
     pixels[flips] = pixels[flips][:, list(MIRRORED)]
     visibility[flips] = visibility[flips][:, list(MIRRORED)]
     frames = pixels.shape[1]
-    result = triangulate(
-        calibration,
-        pixels.reshape(len(views), -1, 2),
-        visibility.reshape(len(views), -1),
-        max_error_px=settings.max_reprojection_px,
-        min_views=settings.min_views,
-    )
+    if settings.selection == "in_time":
+        result = triangulate_track(
+            calibration,
+            pixels,
+            visibility,
+            settings.max_reprojection_px,
+            settings.min_views,
+            TrackSettings(
+                step_scale_m=settings.step_speed_m_s / fps,
+                view_cost=settings.view_cost,
+                gap_cost=settings.gap_cost,
+                jump_cost=settings.jump_cost,
+            ),
+        )
+    else:
+        result = triangulate(
+            calibration,
+            pixels.reshape(len(views), -1, 2),
+            visibility.reshape(len(views), -1),
+            max_error_px=settings.max_reprojection_px,
+            min_views=settings.min_views,
+        )
     used = result.used.reshape(len(views), frames, BLAZEPOSE_LANDMARKS)
     errors = result.errors_px.reshape(len(views), frames, BLAZEPOSE_LANDMARKS)
     count = used.sum(axis=0)

@@ -6,14 +6,17 @@ Steps (config video.multiview_settings and video.settings):
    than ``outlier_mad`` scaled median absolute deviations, and at least
    ``outlier_floor_m``, is dropped (a Hampel filter on the 3D point). Two-view points that
    two wrong detections agreed on are what it removes.
-2. Gaps: each landmark's gaps of at most ``max_gap_s`` are bridged by linear
-   interpolation (confidence halved); a frame missing a landmark the SMPL joints need
-   after that is not found.
-3. Smoothing: Savitzky-Golay over each run of found frames (``window_s``, ``polyorder``).
-4. Up: the calibration world's axis nearest the person's median ankles-to-shoulders
+2. Gaps and smoothing in one step: each landmark is fitted by Savitzky-Golay on the frames
+   it was triangulated in (``exoadapt.smoothing.savgol_with_gaps``: ``window_s``,
+   ``polyorder``), which also fills its holes of at most ``max_gap_s`` (confidence
+   halved). Linear interpolation first would let a bridged frame pull on its neighbours
+   and, landmark by landmark, stretch the bones between them. A frame missing a landmark
+   the SMPL joints need after that is not found. Without smoothing, holes are bridged
+   linearly.
+3. Up: the calibration world's axis nearest the person's median ankles-to-shoulders
    direction (labs calibrate with one axis vertical); the clip keeps the height above the
    calibrated floor and the path over it, turned to face +z in its first found frame.
-5. Mapping to SMPL-24 (``exoadapt.video.blazepose``); a joint's confidence is its
+4. Mapping to SMPL-24 (``exoadapt.video.blazepose``); a joint's confidence is its
    landmarks' triangulation confidence.
 
 The clip's meta records the bone lengths' coefficient of variation over the found frames
@@ -33,6 +36,7 @@ from exoadapt.errors import InputError
 from exoadapt.motion.clip import ClipMeta, MotionClip
 from exoadapt.motion.readers.common import CONSTRUCTED
 from exoadapt.motion.skeleton import JOINT
+from exoadapt.smoothing import savgol_with_gaps
 from exoadapt.timeseries import runs
 from exoadapt.video.blazepose import (
     LANDMARK,
@@ -44,7 +48,6 @@ from exoadapt.video.to_smpl import (
     BRIDGED_VISIBILITY_FACTOR,
     VideoSettings,
     canonical_smpl,
-    smooth,
 )
 
 NEEDED_LANDMARKS = sorted({LANDMARK[n] for names in SMPL_FROM_BLAZEPOSE.values() for n in names})
@@ -116,17 +119,24 @@ def clean_in_time(
     confidence: np.ndarray,
     fps: float,
     temporal: TemporalSettings,
-    max_gap_s: float,
+    settings: VideoSettings,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Steps 1 and 2 of the module doc on (T, L, 3) ``points`` and (T, L) ``confidence``:
-    the points and confidence with outliers in time dropped and short gaps bridged, and
-    the (T, L) outliers."""
+    the points and confidence with outliers in time dropped, short gaps filled and the
+    path smoothed, and the (T, L) outliers."""
     points = np.array(points, dtype=np.float64)
     confidence = np.array(confidence, dtype=np.float64)
     outliers = drop_outliers(points, max(1, round(temporal.window_s * fps)), temporal)
     points[outliers] = np.nan
     confidence[outliers] = 0.0
-    points, confidence = bridge_landmarks(points, confidence, int(max_gap_s * fps))
+    max_gap = int(settings.max_gap_s * fps)
+    bridged, confidence = bridge_landmarks(points, confidence, max_gap)
+    if settings.smoothing == "savgol":
+        window = max(settings.polyorder + 2, round(settings.window_s * fps))
+        points = savgol_with_gaps(points, window // 2, settings.polyorder, max_gap)
+    else:
+        points = bridged
+    confidence[~np.isfinite(points).all(axis=-1)] = 0.0
     return points, confidence, outliers
 
 
@@ -168,7 +178,7 @@ def multiview_to_clip(
 ) -> MotionClip:
     """The person as a MotionClip (module doc); ``meta``'s extra gains the steps' facts."""
     points, confidence, outliers = clean_in_time(
-        person.points, person.confidence, fps, temporal, settings.max_gap_s
+        person.points, person.confidence, fps, temporal, settings
     )
     found = np.isfinite(points[:, NEEDED_LANDMARKS]).all(axis=(1, 2))
     if found.mean() < settings.min_found_fraction:
@@ -177,9 +187,6 @@ def multiview_to_clip(
             f"the person was reconstructed in only {found.mean():.0%} of the frames (at least "
             f"{settings.min_found_fraction:.0%} needed)",
         )
-    if settings.smoothing == "savgol":
-        window = max(settings.polyorder + 2, round(settings.window_s * fps))
-        points = smooth(points, found, window, settings.polyorder)
     points[~found] = np.nan
     rotation = up_rotation(points, found, source)
     # smpl_measurements reads MediaPipe's axes (y down, z away): y up, turned half round x.

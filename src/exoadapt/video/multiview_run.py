@@ -113,11 +113,11 @@ def elbow_flexion_deg(points: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def triangulated_flexion(
-    points: np.ndarray, fps: float, temporal: TemporalSettings, max_gap_s: float
+    points: np.ndarray, fps: float, temporal: TemporalSettings, video_settings: VideoSettings
 ) -> dict[str, np.ndarray]:
-    """``elbow_flexion_deg`` of triangulated landmarks as the clip takes them before
-    smoothing (``multiview_clip.clean_in_time``)."""
-    cleaned, _, _ = clean_in_time(points, np.ones(points.shape[:2]), fps, temporal, max_gap_s)
+    """``elbow_flexion_deg`` of triangulated landmarks as the clip takes them, cleaned in
+    time (``multiview_clip.clean_in_time``)."""
+    cleaned, _, _ = clean_in_time(points, np.ones(points.shape[:2]), fps, temporal, video_settings)
     return elbow_flexion_deg(cleaned)
 
 
@@ -141,7 +141,7 @@ def leave_one_camera_out(
     follow_point: Sequence[float],
     settings: MultiviewSettings,
     temporal: TemporalSettings,
-    max_gap_s: float,
+    video_settings: VideoSettings,
     fps: float,
 ) -> list[dict[str, Any]]:
     """For each camera left out, the followed person's elbow flexion from the others
@@ -160,7 +160,7 @@ def leave_one_camera_out(
             out.append({**record, "error": str(error)})
             continue
         person = subset.people[choose_person(subset, follow, follow_point)]
-        flexion = triangulated_flexion(person.points, fps, temporal, max_gap_s)
+        flexion = triangulated_flexion(person.points, fps, temporal, video_settings)
         out.append({**record, **_against(flexion, reference)})
     return out
 
@@ -272,10 +272,10 @@ def run_multiview(
         meta=meta,
     )
     followed = reconstruction.people[index]
-    fps, max_gap_s = reconstruction.fps, video_settings.max_gap_s
-    reference = triangulated_flexion(followed.points, fps, temporal, max_gap_s)
+    fps = reconstruction.fps
+    reference = triangulated_flexion(followed.points, fps, temporal, video_settings)
     cameras_out = leave_one_camera_out(
-        views, readings, reference, follow, follow_point, settings, temporal, max_gap_s, fps
+        views, readings, reference, follow, follow_point, settings, temporal, video_settings, fps
     )
     monocular = monocular_against_views(views, followed.tracks, reference)
     monocular_checked = monocular_against_views(

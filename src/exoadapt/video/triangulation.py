@@ -207,3 +207,141 @@ def choose_reading(
         raise ValueError("no readings to choose from")
     checks = [check_reading(reading, pixels, weights) for reading in readings]
     return readings[best_reading(readings, checks, max_median_px, min_in_front)], checks
+
+
+MAX_SUBSET_VIEWS = 8
+
+
+def view_subsets(views: int, min_views: int) -> np.ndarray:
+    """(K, V) every combination of at least ``min_views`` of ``views`` views, most first."""
+    if views > MAX_SUBSET_VIEWS:
+        raise ValueError(f"at most {MAX_SUBSET_VIEWS} views for the subset search, got {views}")
+    codes = np.arange(2**views)
+    subsets = ((codes[:, None] >> np.arange(views)) & 1).astype(bool)
+    subsets = subsets[subsets.sum(axis=1) >= min_views]
+    return subsets[np.argsort(-subsets.sum(axis=1), kind="stable")]
+
+
+@dataclass(frozen=True)
+class TrackSettings:
+    """The costs with which ``triangulate_track`` weighs views against continuity."""
+
+    step_scale_m: float  # a landmark's typical displacement between two frames
+    view_cost: float = 1.0  # each view left out of a landmark's triangulation
+    gap_cost: float = 4.0  # a frame in which the landmark is not triangulated
+    jump_cost: float = 4.0  # the most a move between two frames costs
+
+
+def triangulate_track(
+    calibration: CameraCalibration,
+    pixels: np.ndarray,
+    weights: np.ndarray,
+    max_error_px: float,
+    min_views: int,
+    costs: TrackSettings,
+) -> Triangulated:
+    """Landmarks over time from ``pixels`` (V, T, N, 2) and ``weights`` (V, T, N), each
+    landmark's views chosen jointly over the frames. Per frame every subset of at least
+    ``min_views`` of the views that saw it and that all reproject within ``max_error_px``
+    is a candidate; the sequence of candidates (or of frames left out) that minimises
+    ``view_cost`` per view left out plus ``gap_cost`` per frame left out plus the squared
+    displacement between consecutive frames in units of ``step_scale_m`` is kept (Viterbi).
+    Where two pairs of views fit a frame equally (two wrong detections agree as well as two
+    right ones), the one that continues the landmark's path wins. Arrays come back flat,
+    (V, T * N), as ``triangulate`` gives them."""
+    pixels = np.asarray(pixels, dtype=np.float64)
+    weights = np.asarray(weights, dtype=np.float64)
+    views, frames, count = pixels.shape[:3]
+    flat_pixels = pixels.reshape(views, -1, 2)
+    flat_weights = weights.reshape(views, -1)
+    seen = np.all(np.isfinite(flat_pixels), axis=-1) & (flat_weights > 0)
+    normalised = _normalised(calibration, np.where(seen[..., None], flat_pixels, 0.0))
+    extrinsics = np.stack([camera.extrinsics for camera in calibration.cameras])
+    subsets = view_subsets(views, min_views)
+    candidates = np.full((len(subsets), frames * count, 3), np.nan)
+    unary = np.full((len(subsets) + 1, frames * count), np.inf)
+    unary[-1] = costs.gap_cost  # the last state: not triangulated
+    for k, subset in enumerate(subsets):
+        usable = np.all(seen[subset], axis=0)
+        if not usable.any():
+            continue
+        columns = np.flatnonzero(usable)
+        w = np.where(subset[:, None], flat_weights[:, columns], 0.0)
+        points = _dlt(extrinsics, normalised[:, columns], w)
+        errors = reprojection_errors(calibration, points, flat_pixels[:, columns])[subset]
+        worst = errors.max(axis=0)
+        fits = np.isfinite(points).all(axis=1) & (worst <= max_error_px)
+        candidates[k, columns[fits]] = points[fits]
+        mean_square = np.mean(np.square(errors[:, fits] / max_error_px), axis=0)
+        unary[k, columns[fits]] = costs.view_cost * (views - subset.sum()) + mean_square
+    candidates = candidates.reshape(len(subsets), frames, count, 3)
+    unary = unary.reshape(len(subsets) + 1, frames, count)
+    chosen = _viterbi(candidates, unary, costs.step_scale_m, costs.jump_cost)  # (T, N): state index
+    used = np.zeros((views, frames, count), dtype=bool)
+    points = np.full((frames, count, 3), np.nan)
+    triangulated = chosen < len(subsets)
+    t_index, n_index = np.nonzero(triangulated)
+    states = chosen[triangulated]
+    points[t_index, n_index] = candidates[states, t_index, n_index]
+    used[:, t_index, n_index] = subsets[states].T
+    flat_points = points.reshape(-1, 3)
+    errors = reprojection_errors(
+        calibration, flat_points, np.where(seen[..., None], flat_pixels, np.nan)
+    )
+    return Triangulated(flat_points, used.reshape(views, -1), errors)
+
+
+def _viterbi(
+    candidates: np.ndarray, unary: np.ndarray, step_scale_m: float, jump_cost: float
+) -> np.ndarray:
+    """(T, N) the cheapest state per frame and landmark, ``len(candidates)`` for none:
+    ``candidates`` (K, T, N, 3) points, ``unary`` (K + 1, T, N) their costs and that of
+    none. Moving costs the squared distance in units of ``step_scale_m`` per frame
+    elapsed, at most ``jump_cost``; across frames left out the distance is from the last
+    point (so leaving frames out does not make a jump free)."""
+    k_count, frames, count = candidates.shape[:3]
+    gap_cost = unary[-1]
+    # States: K candidates, K "left out since candidate k", 1 "none yet".
+    states = 2 * k_count + 1
+    none_yet = 2 * k_count
+    total = np.full((states, count), np.inf)
+    total[:k_count] = unary[:k_count, 0]
+    total[none_yet] = gap_cost[0]
+    memory = np.full((k_count, count, 3), np.nan)  # the last point of each left-out state
+    elapsed = np.zeros((k_count, count))
+    back = np.zeros((frames, states, count), dtype=np.int64)
+    back[0] = np.arange(states)[:, None]
+
+    def move(origin: np.ndarray, target: np.ndarray, frames_apart: np.ndarray) -> np.ndarray:
+        # (K_from, K_to, N) from (K_from, N, 3) to (K_to, N, 3)
+        distance = np.linalg.norm(target[None] - origin[:, None], axis=-1)
+        scaled = distance / (step_scale_m * frames_apart[:, None])
+        return np.minimum(np.nan_to_num(np.square(scaled), nan=np.inf), jump_cost)
+
+    for t in range(1, frames):
+        previous, current = candidates[:, t - 1], candidates[:, t]
+        from_candidate = total[:k_count, None] + move(previous, current, np.ones((k_count, count)))
+        from_gap = total[k_count:none_yet, None] + move(memory, current, elapsed + 1)
+        fresh = np.broadcast_to(total[none_yet], (1, k_count, count))  # nothing to jump from
+        options = np.concatenate([from_candidate, from_gap, fresh])
+        new_total = np.empty_like(total)
+        back[t, :k_count] = np.argmin(options, axis=0)
+        new_total[:k_count] = np.take_along_axis(options, back[t, :k_count][None], 0)[0]
+        new_total[:k_count] += unary[:k_count, t]
+        # Left out since k: just now (from candidate k) or for longer (keeps its memory).
+        start = total[:k_count] <= total[k_count:none_yet]
+        back[t, k_count:none_yet] = np.where(
+            start, np.arange(k_count)[:, None], np.arange(k_count, none_yet)[:, None]
+        )
+        new_total[k_count:none_yet] = np.minimum(total[:k_count], total[k_count:none_yet])
+        new_total[k_count:none_yet] += gap_cost[t]
+        memory = np.where(start[..., None], previous, memory)
+        elapsed = np.where(start, 1.0, elapsed + 1.0)
+        back[t, none_yet] = none_yet
+        new_total[none_yet] = total[none_yet] + gap_cost[t]
+        total = new_total
+    path = np.zeros((frames, count), dtype=np.int64)
+    path[-1] = np.argmin(total, axis=0)
+    for t in range(frames - 1, 0, -1):
+        path[t - 1] = np.take_along_axis(back[t], path[t][None], axis=0)[0]
+    return np.where(path < k_count, path, k_count)
