@@ -52,6 +52,7 @@ rule all:
     input:
         PAPER_FIGURES,
         MOTION_OUTPUTS,
+        MULTIVIEW_OUTPUTS,
         RETARGET_OUTPUTS,
         SYNTHETIC_RETARGET_OUTPUTS,
         PERSON_MODELS,

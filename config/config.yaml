@@ -42,7 +42,8 @@ video:
     # a walker crosses the lower part of the picture from about 1.3 s. Follow the man: the
     # largest person whose box centre stays in the upper middle of the picture.
     - { clip: sports2d_demo, path: resources/video_sports2d/demo.mp4, performer: sports2d_jumper, follow: { rule: largest, region: [0.1, 0.0, 0.7, 0.55] } }
-  # Synchronised calibrated views, triangulated (target `multiview`; not in `all` yet).
+  # Synchronised calibrated views, triangulated (target `multiview`, in `all`): source
+  # `multiview`, retargeted and in the study's real recordings as every video is.
   # Pose2Sim's multi-person demo: four views of a man balancing on a force platform and a
   # woman standing beside it, by the lab's origin. Follow the man: the person nearest the
   # platform's middle, 1 m along -x from the origin (where his hips are, median -1.06,
@@ -68,6 +69,7 @@ retarget:
     - { source: synthetic, clip: S01-dumbbell_lift-00 }
     - { source: cmu_asfamc, clip: charleston1 }
     - { source: video, clip: sports2d_demo }
+    - { source: multiview, clip: pose2sim_balance }
 
 # The dataset: per arm and clip an elbow trajectory at retarget.rate_hz, split per task into
 # support and query (results/dataset/; the rules are in the manifest). Counts in samples.

@@ -91,6 +91,8 @@ def test_dry_run_all(tmp_path):
         "video_landmarks",
         "video_to_smpl",
         "video_contact_sheet",
+        "multiview_to_smpl",
+        "multiview_quicklook",
         "study_sessions",
         "study_physiology",
         *PAPER_RULES,
@@ -106,10 +108,11 @@ def test_dry_run_all(tmp_path):
             + ["synthetic_performer"] * 21
             + ["import_motion"] * 8
             + ["human_model"] * 21  # one MJCF per person of the cohort
-            + ["retarget_clip"] * (8 + 1)  # the real recordings and the video
+            + ["retarget_clip"] * (8 + 1 + 1)  # the real recordings, the video, the multi-view
+            + ["multiview_people"] * 4  # the multi-view demo's four cameras
             + ["retarget_performer"] * 21  # the synthetic library, one job per performer
             + ["retarget_accuracy"]
-            + ["retarget_quicklook"] * 3
+            + ["retarget_quicklook"] * 4
             + ["dataset"]
         )
     )
@@ -119,6 +122,8 @@ def test_dry_run_all(tmp_path):
     assert "results/motion/cmu_asfamc/lambada.npz" in outputs
     assert "results/motion/pyomeca_c3d/boxlift.npz" in outputs
     assert "results/motion/video/sports2d_demo.npz" in outputs
+    assert "results/motion/multiview/pose2sim_balance.npz" in outputs
+    assert "results/retarget/multiview/pose2sim_balance.parquet" in outputs
     assert len([o for o in outputs if o.startswith("results/motion/synthetic/")]) == 21 * 42
     assert len([o for o in outputs if o.startswith("results/retarget/synthetic/")]) == 2 * 21 * 42
     assert "results/models/S01.xml" in outputs  # the person's model ...

@@ -8,8 +8,9 @@ from exoadapt.catalogue import read_catalogue, resolve_study
 from exoadapt.errors import InputError
 from exoadapt.paths import file_digest, input_path
 from exoadapt.motion.library import SYNTHETIC_SOURCE, synthetic_plan
-from exoadapt.motion.sources import ELBOW_TRUTH_FORMATS, real_sources
+from exoadapt.motion.sources import real_sources
 from exoadapt.video.sources import (
+    MULTIVIEW_SOURCE,
     VIDEO_SOURCE,
     multiview_sources,
     video_settings,
@@ -116,13 +117,14 @@ try:
     }
 except InputError as failure:
     raise WorkflowError(str(failure)) from None
-# Every real recording of the study, motion capture and video, by (source, clip), each kind
-# in config order: what the motion index, retargeting, the person models, the dataset's
+# Every real recording of the study, motion capture, video and multi-view video, by (source,
+# clip), each kind in config order: what the motion index, retargeting, the person models, the dataset's
 # shards, the quick looks, the sessions' recorded intents and the real-recording evaluation
 # take.
 REAL_RECORDINGS = {
     **REAL_SOURCES,
     **{(VIDEO_SOURCE, clip): entry for clip, entry in VIDEO_CLIPS.items()},
+    **{(MULTIVIEW_SOURCE, clip): entry for clip, entry in MULTIVIEW_CLIPS.items()},
 }
 VIDEO_SETTINGS = video_settings(config["video"]["settings"])
 POSE_PYTHON = REPO / ".venv-pose" / "bin" / "python"
@@ -202,9 +204,11 @@ RECORDING_MODELS = [
 
 # The retargeting checked against ground truth: every clip that carries an elbow angle (the
 # synthetic library's imposed one, the recorded one of the real formats that have it).
-ACCURACY_CLIPS = [(SYNTHETIC_SOURCE, name) for name in SYNTHETIC.all_clip_names()] + [
-    key for key, entry in REAL_SOURCES.items() if entry.format in ELBOW_TRUTH_FORMATS
-]
+# Every retargeted clip is in the accuracy report: those without an elbow ground truth (the
+# videos, most motion capture) listed as such.
+ACCURACY_CLIPS = [(SYNTHETIC_SOURCE, name) for name in SYNTHETIC.all_clip_names()] + list(
+    REAL_RECORDINGS
+)
 
 
 MOTION_OUTPUTS = [

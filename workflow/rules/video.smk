@@ -141,14 +141,20 @@ rule multiview_to_smpl:
         "../scripts/multiview_to_smpl.py"
 
 
+# Each multi-view recording's clip, report and quick look (in `all`).
+MULTIVIEW_OUTPUTS = [
+    *[entry.output for entry in MULTIVIEW_CLIPS.values()],
+    *[
+        f"results/video/multiview/{clip}/{name}"
+        for clip in MULTIVIEW_CLIPS
+        for name in ("reconstruction.json", "contact_sheet.png", "elbow.png")
+    ],
+]
+
+
 rule multiview:
     input:
-        [entry.output for entry in MULTIVIEW_CLIPS.values()],
-        [
-            f"results/video/multiview/{clip}/{name}"
-            for clip in MULTIVIEW_CLIPS
-            for name in ("reconstruction.json", "contact_sheet.png", "elbow.png")
-        ],
+        MULTIVIEW_OUTPUTS,
 
 
 rule multiview_quicklook:
