@@ -228,12 +228,31 @@ def test_each_person_becomes_a_clip_with_its_bone_lengths_checked(demo):
         demo.people[0], demo.fps, VideoSettings(), TemporalSettings(),
         source="demo", meta=ClipMeta("multiview", "P0"),
     )  # fmt: skip
-    # She stands still: her legs keep their lengths within 6 % (2 to 5 % when written);
-    # the arms that move are farther off (up to 14 %), the man's more (issue 22's note).
+    # She stands still: her legs keep their lengths within 6 % when written.
     legs = {
         k: v for k, v in woman.meta.extra["bone_length_cv"].items() if "thigh" in k or "shank" in k
     }
     assert max(legs.values()) < 0.06, legs
+
+
+def test_views_chosen_over_the_clip_keep_the_mans_arm_bones(demo_views):
+    """The man's arms, seen by two views that agree in much of the clip, one of which
+    drifts onto the woman in some frames: views chosen over the clip keep his upper arms
+    and forearms within 8 % (2.9 to 7.6 % when written); frame by frame, the wrong pair
+    of views stretches his right upper arm by 27 %."""
+    readings = read_calibration(QCA)
+
+    def worst_arm_bone(selection: str) -> float:
+        demo = reconstruct(demo_views, readings, MultiviewSettings(selection=selection))
+        man = multiview_to_clip(
+            demo.people[1], demo.fps, VideoSettings(), TemporalSettings(),
+            source="demo", meta=ClipMeta("multiview", "man"),
+        )  # fmt: skip
+        variation = man.meta.extra["bone_length_cv"]
+        return max(v for bone, v in variation.items() if "arm" in bone)
+
+    assert worst_arm_bone("in_time") < 0.08
+    assert worst_arm_bone("per_frame") > 0.15
 
 
 # --------------------------------------------------------------------------- config and rule
