@@ -39,6 +39,7 @@ from exoadapt.video.multiview_run import (
     aligned_views,
     checked_flexion,
     choose_person,
+    depth_share,
     elbow_flexion_deg,
     run_multiview,
     run_quicklook,
@@ -345,6 +346,22 @@ def test_the_rule_writes_the_mans_clip_and_a_report_of_the_views_agreement(demo_
     ):
         for arm in ("left", "right"):  # a subset of the frames
             assert 0 < checked[f"{arm}_frames"] < every[f"{arm}_frames"]
+    flags = report["depth_share_against_error"]
+    assert [r["camera"] for r in flags] == list(CAMERAS)
+    for record in flags:
+        for arm in ("left", "right"):
+            assert record[f"{arm}_frames"] >= 10 and -1 <= record[f"{arm}_spearman"] <= 1
+
+
+def test_the_depth_share_is_one_along_the_cameras_axis_and_zero_across():
+    world = np.zeros((2, 33, 3))
+    world[:, 13] = [0.0, 0.3, 0.0]  # left elbow below the shoulder, across the axis
+    world[0, 15] = [0.0, 0.3, 0.25]  # frame 0: the forearm points away from the camera
+    world[1, 15] = [0.25, 0.3, 0.0]  # frame 1: across
+    world[:, 14], world[:, 16] = [0.0, 0.3, 0.0], [0.0, 0.55, 0.0]
+    share = depth_share(world)
+    np.testing.assert_allclose(share["left"], [1.0, 0.0])
+    np.testing.assert_allclose(share["right"], [0.0, 0.0])
 
 
 def test_a_flexion_is_checked_only_where_three_views_agree_on_the_whole_arm():

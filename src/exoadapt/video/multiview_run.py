@@ -3,7 +3,8 @@ and a report of how well the views agreed (results/video/multiview/{clip}/recons
 the calibration's reading and every reading's check, each person's reprojection error, the
 followed person's bone-length variation, for each camera left out how far that person's
 elbow flexion from the other views lies from the one from all of them, and for each view
-how far the monocular flexion (that view's BlazePose world landmarks) lies from it."""
+how far the monocular flexion (that view's BlazePose world landmarks) lies from it and
+whether that error grows where the arm points along the camera's axis."""
 
 from __future__ import annotations
 
@@ -181,6 +182,43 @@ def monocular_against_views(
     ]
 
 
+def depth_share(world: np.ndarray) -> dict[str, np.ndarray]:
+    """Per arm (T,) how far its upper arm or forearm points along the camera's axis, the
+    larger of the two: |z| over the length of the segment in BlazePose's world landmarks
+    (T, 33, 3), whose z is depth. Near 1 the segment points at or away from the camera,
+    where a single view has the least to go on."""
+    share = {}
+    for arm, (shoulder, elbow, wrist) in ARMS.items():
+        segments = (world[:, elbow] - world[:, shoulder], world[:, wrist] - world[:, elbow])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratios = [np.abs(s[:, 2]) / np.linalg.norm(s, axis=1) for s in segments]
+        share[arm] = np.maximum(*ratios)
+    return share
+
+
+def depth_share_against_error(
+    views: Sequence[View], tracks: Sequence[Sequence[int]], reference: dict[str, np.ndarray]
+) -> list[dict[str, Any]]:
+    """For each view and arm, whether the monocular flexion's error against ``reference``
+    grows as the arm points along the camera's axis (``depth_share``): the Spearman rank
+    correlation of the two over the frames both have (None under 10 frames)."""
+    from scipy.stats import spearmanr
+
+    out = []
+    for view, ids in zip(views, tracks, strict=True):
+        world = monocular_world(view, ids)
+        flexion, share = elbow_flexion_deg(world), depth_share(world)
+        record: dict[str, Any] = {"camera": view.camera}
+        for arm in ARMS:
+            error = np.abs(flexion[arm] - reference[arm])
+            both = np.isfinite(error) & np.isfinite(share[arm])
+            rho = spearmanr(share[arm][both], error[both]).statistic if both.sum() >= 10 else None
+            record[f"{arm}_spearman"] = None if rho is None else round(float(rho), 3)
+            record[f"{arm}_frames"] = int(both.sum())
+        out.append(record)
+    return out
+
+
 def monocular_world(view: View, track_ids: Sequence[int]) -> np.ndarray:
     """(T, 33, 3) BlazePose world landmarks of a person's tracks in one view (the monocular
     path's input), NaN in the frames none of them was found."""
@@ -278,9 +316,8 @@ def run_multiview(
         views, readings, reference, follow, follow_point, settings, temporal, video_settings, fps
     )
     monocular = monocular_against_views(views, followed.tracks, reference)
-    monocular_checked = monocular_against_views(
-        views, followed.tracks, checked_flexion(reference, followed.used)
-    )
+    checked_reference = checked_flexion(reference, followed.used)
+    monocular_checked = monocular_against_views(views, followed.tracks, checked_reference)
     report = {
         "calibration": portable_path(files.calibration),
         "reading": reconstruction.calibration.interpretation,
@@ -293,6 +330,11 @@ def run_multiview(
         # The same over the frames a third view checks (CHECKED_VIEWS): the monocular
         # error without the two-view frames' own.
         "monocular_against_checked_views": monocular_checked,
+        # Does a depth-ambiguity flag (the arm along the camera's axis) predict the
+        # monocular error, over the checked frames? Rank correlation per view and arm.
+        "depth_share_against_error": depth_share_against_error(
+            views, followed.tracks, checked_reference
+        ),
         "affinities": list(reconstruction.affinities),
     }
     write_clip(clip, clip_out)
