@@ -74,8 +74,9 @@ class MultiviewSettings:
     # (triangulation.triangulate_track, the costs below), or "per_frame", the worst view
     # dropped while one is past max_reprojection_px (triangulation.triangulate).
     selection: str = "in_time"
-    # The step scale: a landmark's displacement between frames at this speed costs 1.
-    # Balance reactions move the wrist at about 1-3 m/s; a 2-view point's noise is a few cm.
+    # The step scale: a landmark's displacement between frames at this speed costs 1. An
+    # assumption, not a measurement: arms move at metres per second, and a point from two
+    # views moves a few centimetres a frame with the detector's noise alone.
     step_speed_m_s: float = 3.0
     view_cost: float = 1.0  # a view left out
     gap_cost: float = 4.0  # a frame left out: as much as 4 views, or a 2-step-scale move

@@ -9,7 +9,8 @@ ed., section 12.2). OpenCV's own ``cv2.triangulatePoints`` takes two views only,
 the few lines here, batched over points. A point with a view that reprojects farther than
 ``max_error_px`` loses the one view whose absence fits the rest best and is triangulated
 again, while more than ``min_views`` remain (view dropping, as Pose2Sim does); one that
-still does not fit is not triangulated.
+still does not fit is not triangulated. ``triangulate_track`` chooses a landmark's views
+over a whole clip instead: where two pairs of views fit a frame equally, the path decides.
 """
 
 from __future__ import annotations
@@ -229,7 +230,7 @@ class TrackSettings:
     step_scale_m: float  # a landmark's typical displacement between two frames
     view_cost: float = 1.0  # each view left out of a landmark's triangulation
     gap_cost: float = 4.0  # a frame in which the landmark is not triangulated
-    jump_cost: float = 4.0  # the most a move between two frames costs
+    jump_cost: float = 16.0  # the most a move between two frames costs
 
 
 def triangulate_track(
@@ -245,7 +246,8 @@ def triangulate_track(
     ``min_views`` of the views that saw it and that all reproject within ``max_error_px``
     is a candidate; the sequence of candidates (or of frames left out) that minimises
     ``view_cost`` per view left out plus ``gap_cost`` per frame left out plus the squared
-    displacement between consecutive frames in units of ``step_scale_m`` is kept (Viterbi).
+    displacement between consecutive frames in units of ``step_scale_m`` (at most
+    ``jump_cost``; across frames left out, from the last point) is kept (Viterbi).
     Where two pairs of views fit a frame equally (two wrong detections agree as well as two
     right ones), the one that continues the landmark's path wins. Arrays come back flat,
     (V, T * N), as ``triangulate`` gives them."""
@@ -276,7 +278,7 @@ def triangulate_track(
         unary[k, columns[fits]] = costs.view_cost * (views - subset.sum()) + mean_square
     candidates = candidates.reshape(len(subsets), frames, count, 3)
     unary = unary.reshape(len(subsets) + 1, frames, count)
-    chosen = _viterbi(candidates, unary, costs.step_scale_m, costs.jump_cost)  # (T, N): state index
+    chosen = _viterbi(candidates, unary, costs.step_scale_m, costs.jump_cost)  # (T, N)
     used = np.zeros((views, frames, count), dtype=bool)
     points = np.full((frames, count, 3), np.nan)
     triangulated = chosen < len(subsets)
@@ -309,7 +311,7 @@ def _viterbi(
     total[none_yet] = gap_cost[0]
     memory = np.full((k_count, count, 3), np.nan)  # the last point of each left-out state
     elapsed = np.zeros((k_count, count))
-    back = np.zeros((frames, states, count), dtype=np.int64)
+    back = np.zeros((frames, states, count), dtype=np.int16)  # 2 * 247 + 1 states at most
     back[0] = np.arange(states)[:, None]
 
     def move(origin: np.ndarray, target: np.ndarray, frames_apart: np.ndarray) -> np.ndarray:
@@ -340,7 +342,7 @@ def _viterbi(
         back[t, none_yet] = none_yet
         new_total[none_yet] = total[none_yet] + gap_cost[t]
         total = new_total
-    path = np.zeros((frames, count), dtype=np.int64)
+    path = np.zeros((frames, count), dtype=np.int16)
     path[-1] = np.argmin(total, axis=0)
     for t in range(frames - 1, 0, -1):
         path[t - 1] = np.take_along_axis(back[t], path[t][None], axis=0)[0]
