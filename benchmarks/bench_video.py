@@ -11,7 +11,8 @@ Multi-view (``multiview_*``): the estimator's ``--people`` on every view, frames
 views together per second of their summed wall time, against the same peer on every
 view; and the reconstruction's own cost (``exoadapt.video.multiview.reconstruct``:
 association under every reading of the calibration, the check, triangulation), per frame,
-median of 5 runs in this process.
+median of 5 runs in this process, with each landmark's views chosen over the clip (the
+default) against frame-by-frame view dropping (``selection: per_frame``).
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ def _timed(command: list[str]) -> tuple[float, subprocess.CompletedProcess]:
 def _multiview() -> dict:
     from exoadapt.video.calibration import read_calibration
     from exoadapt.video.landmarks import read_people
-    from exoadapt.video.multiview import View, reconstruct
+    from exoadapt.video.multiview import MultiviewSettings, View, reconstruct
 
     ours, peer, views = [], [], []
     with tempfile.TemporaryDirectory() as folder:
@@ -76,11 +77,16 @@ def _multiview() -> dict:
             )
             views.append(View(str(out), camera, read_people(out)))
     readings = read_calibration(MULTIVIEW / "calibration" / "Calib.qca.txt")
-    seconds = []
+    # The default chooses each landmark's views over the clip; frame-by-frame view
+    # dropping, its predecessor, is timed beside it.
+    seconds, per_frame = [], []
     for _ in range(RECONSTRUCT_REPEATS):
         started = time.perf_counter()
         reconstruct(views, readings)
         seconds.append(time.perf_counter() - started)
+        started = time.perf_counter()
+        reconstruct(views, readings, MultiviewSettings(selection="per_frame"))
+        per_frame.append(time.perf_counter() - started)
     frames = sum(view.people.timestamps_s.shape[0] for view in views)
     per_recording = views[0].people.timestamps_s.shape[0]
     return {
@@ -92,6 +98,12 @@ def _multiview() -> dict:
         "multiview_ratio_to_peer": round(sum(ours) / sum(peer), 3),
         "reconstruct_ms_per_frame": round(1000 * statistics.median(seconds) / per_recording, 3),
         "reconstruct_median_of_s": [round(value, 3) for value in seconds],
+        "reconstruct_per_frame_selection_ms_per_frame": round(
+            1000 * statistics.median(per_frame) / per_recording, 3
+        ),
+        "reconstruct_ratio_to_per_frame_selection": round(
+            statistics.median(seconds) / statistics.median(per_frame), 3
+        ),
     }
 
 

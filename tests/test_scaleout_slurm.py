@@ -32,7 +32,7 @@ TASKS = ["ok_gesture", "wave_hello", "thumbs_up", "salute", "beckon", "raise_han
 REDUCED = {
     "study": {"subjects": ["S02"], "tasks": ["ok_gesture"]},
     "motion": {"synthetic": {"performers": ["S02", "P01"], "tasks": TASKS}, "real": []},
-    "video": {"clips": []},
+    "video": {"clips": [], "multiview": []},
     "retarget": {"quicklook": []},
     "train": {"in_all": False, "experiment": "tiny", "pretrain_experiment": "tiny"},
 }

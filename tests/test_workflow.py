@@ -43,7 +43,7 @@ SMALL_STUDY = {
             },
         ],
     },
-    "video": {"clips": []},  # the video rules have their own test below
+    "video": {"clips": [], "multiview": []},  # the video rules have their own tests
     "retarget": {"quicklook": [{"source": "cmu_asfamc", "clip": "backflip"}]},
     "train": {"in_all": False},  # one meta-training task: too few for a meta-batch
 }
