@@ -69,7 +69,6 @@ retarget:
     - { source: synthetic, clip: S01-dumbbell_lift-00 }
     - { source: cmu_asfamc, clip: charleston1 }
     - { source: video, clip: sports2d_demo }
-    - { source: multiview, clip: pose2sim_balance }
 
 # The dataset: per arm and clip an elbow trajectory at retarget.rate_hz, split per task into
 # support and query (results/dataset/; the rules are in the manifest). Counts in samples.

@@ -112,7 +112,7 @@ def test_dry_run_all(tmp_path):
             + ["multiview_people"] * 4  # the multi-view demo's four cameras
             + ["retarget_performer"] * 21  # the synthetic library, one job per performer
             + ["retarget_accuracy"]
-            + ["retarget_quicklook"] * 4
+            + ["retarget_quicklook"] * 3
             + ["dataset"]
         )
     )
