@@ -192,6 +192,8 @@ def test_the_drive_side_reply_by_hand_and_round_trip():
         (V2, Frame(0x000, bytes(6), False), "8 bytes, got 6"),
         (V2, Frame(0x000, bytes.fromhex("0280008008005000"), False), "motor 2, expected 1"),
         (V2, Frame(0x001, bytes(8), True), "standard ids"),
+        # Another node's frame whose byte 0 happens to be the motor id.
+        (V2, Frame(0x123, bytes.fromhex("0180008008005000"), False), "expected 0x0"),
         (V3, Frame(0x2902, bytes(8), True), "expected 0x2901"),
         (V3, Frame(0x2901, bytes(7), True), "8 bytes, got 7"),
         (V3, Frame(0x001, bytes(8), False), "extended ids"),

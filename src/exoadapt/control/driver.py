@@ -7,6 +7,12 @@ parse is counted and kept as the last error, and the loop sees it only through s
 telemetry. Every frame sent and received can also go to a traffic log (a ``can.Listener``
 with a ``log_sent`` method, e.g. ``exoadapt.control.telemetry.CanTrafficLog``).
 
+Receiving is strict: the bus gets a filter for this motor's reply id alone (in the kernel
+on ``socketcan``, in python-can on ``virtual``), so another node's frames never reach the
+listener, nor the traffic log; error and remote frames, which a filter on the id lets
+through, are dropped and counted as malformed, as is any frame that is not this motor's
+reply. None of them is telemetry, so none resets the staleness timer.
+
 ``stop_motor`` is the clean stop: a zero command (no torque, no stiffness), then the exit
 frame. It may be called from any thread (the watchdog's, a signal path, the loop) and more
 than once; a failing send does not keep it from trying the exit frame.
@@ -33,6 +39,7 @@ from exoadapt.control.protocol import (
     enter_frame,
     exit_frame,
     parse_reply,
+    reply_arbitration_id,
     zero_frame,
 )
 
@@ -65,6 +72,16 @@ def to_message(frame: Frame, timestamp: float | None = None) -> can.Message:
     )
 
 
+def reply_filter(device: Device) -> dict[str, Any]:
+    """The python-can filter that passes this motor's replies alone (``can_filters``)."""
+    extended = device.protocol.extended_id
+    return {
+        "can_id": reply_arbitration_id(device),
+        "can_mask": 0x1FFFFFFF if extended else 0x7FF,
+        "extended": extended,
+    }
+
+
 def to_frame(message: can.Message) -> Frame:
     return Frame(message.arbitration_id, bytes(message.data), bool(message.is_extended_id))
 
@@ -76,6 +93,10 @@ class _ReplyListener(can.Listener):
         self._driver = driver
 
     def on_message_received(self, msg: can.Message) -> None:
+        if msg.is_error_frame or msg.is_remote_frame:  # never telemetry, whatever the bytes
+            kind = "error" if msg.is_error_frame else "remote"
+            self._driver._note_error(f"{kind} frame 0x{msg.arbitration_id:X} dropped")
+            return
         try:
             self._driver._on_frame(to_frame(msg))
         except Exception as error:  # raising here would end the receive thread
@@ -103,6 +124,7 @@ class MotorDriver:
         lockstep simulation's own time, so its traffic log is in simulated time)."""
         self.bus = bus
         self.device = device
+        bus.set_filters([reply_filter(device)])
         self.clock = clock
         self.stamp = stamp
         self._traffic_log = traffic_log

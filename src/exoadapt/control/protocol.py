@@ -163,6 +163,13 @@ def rad_s_to_erpm(velocity: float, device: Device) -> float:
     return velocity * 60 / (2 * math.pi) * device.gear_ratio * device.pole_pairs
 
 
+def reply_arbitration_id(device: Device) -> int:
+    """The id this motor's replies come on: the master id for firmware 1.x/2.x (byte 0
+    names the motor), ``reply_id | motor_id`` for 3.x."""
+    protocol = device.protocol
+    return protocol.reply_id if protocol.firmware == "v2" else protocol.reply_id | device.motor_id
+
+
 def parse_reply(frame: Frame, device: Device) -> MotorReply:
     """The telemetry in ``frame``; ``MalformedFrame`` when it is not this motor's reply."""
     protocol = device.protocol
@@ -177,6 +184,9 @@ def parse_reply(frame: Frame, device: Device) -> MotorReply:
 
 
 def _parse_v2(frame: Frame, device: Device) -> MotorReply:
+    expected = reply_arbitration_id(device)
+    if frame.arbitration_id != expected:  # another node's frame, whatever its byte 0
+        raise MalformedFrame(f"id 0x{frame.arbitration_id:X}, expected 0x{expected:X}")
     data = frame.data
     if len(data) != 8:
         raise MalformedFrame(f"a 1.x/2.x reply has 8 bytes, got {len(data)}")
@@ -200,8 +210,7 @@ def _parse_v2(frame: Frame, device: Device) -> MotorReply:
 
 
 def _parse_v3(frame: Frame, device: Device) -> MotorReply:
-    protocol = device.protocol
-    expected = protocol.reply_id | device.motor_id
+    expected = reply_arbitration_id(device)
     if frame.arbitration_id != expected:
         raise MalformedFrame(f"id 0x{frame.arbitration_id:X}, expected 0x{expected:X}")
     if len(frame.data) != V3_REPLY.size:
