@@ -74,3 +74,15 @@ limits:
   control_rate_hz: 500.0
   reply_timeout_s: 0.004
   watchdog_s: 0.006              # no completed control cycle for three periods: stop
+
+# What no command-line option or config may loosen on a real bus (socketcan): the session
+# refuses to start past them, naming the cap. Lowering --rate stretches the two timeouts
+# (they keep their number of periods), so they are capped in seconds, as is the rate. A
+# judgement, not a standard's figure: at the 8 rad/s speed limit, 20 ms of telemetry
+# unseen is 0.16 rad (9 deg) of motion the limiter did not see. The gains are capped by
+# limits.kp_max and kd_max on every bus. The emulator (virtual bus) carries no wearer and
+# is not held to these, so slow test machines can run it at 50 Hz.
+hard_caps:
+  reply_timeout_s: 0.02
+  watchdog_s: 0.03
+  min_control_rate_hz: 100.0

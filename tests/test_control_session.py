@@ -368,6 +368,54 @@ def test_a_bad_reference_is_named_and_leaves_no_session(tmp_path, replay):
     assert not (tmp_path / "session").exists()
 
 
+@pytest.mark.parametrize(
+    ("changes", "cap"),
+    [
+        ({"kp": 150.0}, "limits.kp_max 100"),  # on any bus
+        ({"kd": 6.0}, "limits.kd_max 5"),
+        ({"interface": "socketcan", "rate_hz": 50.0}, "hard_caps.min_control_rate_hz 100"),
+        ({"interface": "socketcan", "rate_hz": 500.0, "reply_timeout_s": 0.05},
+         "hard_caps.reply_timeout_s 0.02"),
+    ],
+)  # fmt: skip
+def test_a_setting_past_a_hard_cap_is_refused_naming_the_cap(tmp_path, replay, changes, cap):
+    """Refused before anything is opened: no bus (socketcan does not exist here, so getting
+    as far as opening it would fail otherwise), no session folder."""
+    with pytest.raises(ValueError, match=cap.replace(".", r"\.")):
+        run_session(request(tmp_path, replay, **changes))
+    assert not (tmp_path / "session").exists()
+
+
+def test_the_command_line_cannot_loosen_the_stale_telemetry_limit_on_a_rig(
+    tmp_path, replay, caplog
+):
+    from exoadapt.control.runner import main
+
+    argv = ["--subject", "S01", "--task", "cap", "--out", str(tmp_path / "session"),
+            "--replay", str(replay), "--interface", "socketcan",
+            "--reply-timeout", "0.5"]  # fmt: skip
+    assert main(argv) == 2
+    assert "past the cap hard_caps.reply_timeout_s 0.02 s" in caplog.text
+    assert not (tmp_path / "session").exists()
+    # At the file's own settings, a 100 Hz loop on a rig is within every cap (its timeouts
+    # scale to 20 and 30 ms): not refused for a cap.
+    from exoadapt.control.device import check_hard_caps
+
+    check_hard_caps(read_device().at_rate(100.0), 20.0, 0.5, real_bus=True)
+
+
+def test_a_device_file_past_the_motors_datasheet_is_refused(tmp_path):
+    import yaml
+
+    document = yaml.safe_load((REPO_ROOT / "hardware" / "ak60_6.yaml").read_text())
+    document["limits"]["continuous_torque_nm"] = 4.0  # the AK60-6 is rated 3 N m
+    path = tmp_path / "ak60_6.yaml"
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(InputError, match=r"continuous_torque_nm.*rated_torque_nm") as error:
+        read_device(path)
+    assert str(path) in str(error.value)
+
+
 # --- Lockstep: the emulator's simulated time, at the real rate ------------------------------
 LOCKSTEP_HZ = 500.0
 ONSET_S = 0.5  # simulated seconds into the session

@@ -101,6 +101,20 @@ class Limits:
 
 
 @dataclass(frozen=True)
+class HardCaps:
+    """What no option may loosen on a real bus (``check_hard_caps``): the two timeouts in
+    seconds, whatever the loop's rate, and the slowest loop."""
+
+    reply_timeout_s: float
+    watchdog_s: float
+    min_control_rate_hz: float
+
+    def __post_init__(self) -> None:
+        if not (self.reply_timeout_s > 0 and self.watchdog_s > 0 and self.min_control_rate_hz > 0):
+            raise ValueError(f"hard_caps must be positive: {self}")
+
+
+@dataclass(frozen=True)
 class Device:
     model: str
     motor_id: int
@@ -114,12 +128,31 @@ class Device:
     temperature_offset_c: float
     error_codes: dict[int, str]
     limits: Limits
+    hard_caps: HardCaps
 
     def __post_init__(self) -> None:
         if not 0 < self.motor_id < 0x80:
             raise ValueError(f"motor_id {self.motor_id} must be 1..127")
-        if self.limits.peak_torque_nm > self.protocol.torque.high:
-            raise ValueError("limits.peak_torque_nm exceeds the protocol's torque range")
+        # The exoskeleton's limits within what the motor (its datasheet's figures above)
+        # and its protocol's ranges allow.
+        limits, protocol = self.limits, self.protocol
+        position = protocol.position
+        checks = (
+            (limits.peak_torque_nm, self.peak_torque_nm, "limits.peak_torque_nm", "peak_torque_nm"),
+            (limits.continuous_torque_nm, self.rated_torque_nm, "limits.continuous_torque_nm",
+             "rated_torque_nm"),
+            (limits.peak_torque_nm, protocol.torque.high, "limits.peak_torque_nm",
+             "the protocol's torque range"),
+            (limits.speed_rad_s, protocol.velocity.high, "limits.speed_rad_s",
+             "the protocol's velocity range"),
+            (limits.position.high, position.high, "limits.position_rad", "the protocol's range"),
+            (-limits.position.low, -position.low, "limits.position_rad", "the protocol's range"),
+            (limits.kp_max, protocol.kp.high, "limits.kp_max", "the protocol's kp range"),
+            (limits.kd_max, protocol.kd.high, "limits.kd_max", "the protocol's kd range"),
+        )  # fmt: skip
+        for value, bound, name, source in checks:
+            if value > bound:
+                raise ValueError(f"{name} ({abs(value):g}) is past the motor's {source}")
 
     @property
     def reflected_inertia_kg_m2(self) -> float:
@@ -203,4 +236,32 @@ def _device(document: dict[str, Any], firmware: str | None) -> Device:
             watchdog_s=float(limits["watchdog_s"]),
             control_rate_hz=float(limits["control_rate_hz"]),
         ),
+        hard_caps=HardCaps(
+            reply_timeout_s=float(document["hard_caps"]["reply_timeout_s"]),
+            watchdog_s=float(document["hard_caps"]["watchdog_s"]),
+            min_control_rate_hz=float(document["hard_caps"]["min_control_rate_hz"]),
+        ),
     )
+
+
+def check_hard_caps(device: Device, kp: float, kd: float, real_bus: bool) -> None:
+    """A ``ValueError`` naming the cap when a session's settings loosen what the device
+    file allows: gains past ``limits.kp_max`` or ``kd_max`` (any bus), and on a real bus
+    a loop slower than ``hard_caps.min_control_rate_hz`` or timeouts (at the loop's rate)
+    longer than ``hard_caps``'s."""
+    limits, caps = device.limits, device.hard_caps
+    if not 0 <= kp <= limits.kp_max:
+        raise ValueError(f"kp {kp:g} N m/rad is past the cap limits.kp_max {limits.kp_max:g}")
+    if not 0 <= kd <= limits.kd_max:
+        raise ValueError(f"kd {kd:g} N m s/rad is past the cap limits.kd_max {limits.kd_max:g}")
+    if not real_bus:
+        return
+    if limits.control_rate_hz < caps.min_control_rate_hz:
+        raise ValueError(
+            f"a {limits.control_rate_hz:g} Hz loop is slower than the cap "
+            f"hard_caps.min_control_rate_hz {caps.min_control_rate_hz:g} Hz"
+        )
+    for name in ("reply_timeout_s", "watchdog_s"):
+        value, cap = getattr(limits, name), getattr(caps, name)
+        if value > cap:
+            raise ValueError(f"{name} {value:g} s is past the cap hard_caps.{name} {cap:g} s")

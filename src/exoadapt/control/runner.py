@@ -42,7 +42,7 @@ from exoadapt.control.controller import (
     ReplayPredictor,
     check_timing,
 )
-from exoadapt.control.device import DEVICE_FILE, Device, read_device
+from exoadapt.control.device import DEVICE_FILE, Device, check_hard_caps, read_device
 from exoadapt.control.driver import MotorDriver
 from exoadapt.control.emulator import MotorEmulator
 from exoadapt.control.safety import EStop, SafetyMonitor
@@ -224,6 +224,8 @@ def run_session(
     if request.reply_timeout_s is not None:
         limits = dataclasses.replace(device.limits, reply_timeout_s=request.reply_timeout_s)
         device = dataclasses.replace(device, limits=limits)
+    # Before anything is read or opened: a request past the device file's caps never starts.
+    check_hard_caps(device, request.kp, request.kd, real_bus=request.interface != "virtual")
     # The reference is read (and checked) first: bad input leaves nothing behind.
     chosen, start_angle = request_predictor(request)
     paths = SessionPaths(request.out)
