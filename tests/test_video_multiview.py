@@ -173,6 +173,20 @@ def test_a_strict_association_leaves_nobody_to_reconstruct(demo_views):
         reconstruct(demo_views, read_calibration(QCA), strict)
 
 
+def test_more_views_than_the_clip_wide_search_takes_are_named(demo_views):
+    """Nine views (the demo's four, some twice under other names): every subset of them
+    would be a candidate, so choosing views over the clip refuses and says what to set."""
+    readings = []
+    for reading in read_calibration(QCA):
+        copies = [replace(camera, name=f"{camera.name}_{k}") for k in range(3)
+                  for camera in reading.cameras][:9]  # fmt: skip
+        readings.append(replace(reading, cameras=tuple(copies)))
+    views = [replace(demo_views[i % 4], camera=camera.name)
+             for i, camera in enumerate(readings[0].cameras)]  # fmt: skip
+    with pytest.raises(InputError, match=r"9 views.*selection: per_frame"):
+        reconstruct(views, readings)
+
+
 # --------------------------------------------------------------------------- to a clip
 
 

@@ -118,9 +118,9 @@ try:
 except InputError as failure:
     raise WorkflowError(str(failure)) from None
 # Every real recording of the study, motion capture, video and multi-view video, by (source,
-# clip), each kind in config order: what the motion index, retargeting, the person models, the dataset's
-# shards, the quick looks, the sessions' recorded intents and the real-recording evaluation
-# take.
+# clip), each kind in config order: what the motion index, retargeting, the person models,
+# the dataset's shards, the quick looks, the accuracy report, the sessions' recorded intents
+# and the real-recording evaluation take.
 REAL_RECORDINGS = {
     **REAL_SOURCES,
     **{(VIDEO_SOURCE, clip): entry for clip, entry in VIDEO_CLIPS.items()},
@@ -202,10 +202,9 @@ RECORDING_MODELS = [
 ]
 
 
-# The retargeting checked against ground truth: every clip that carries an elbow angle (the
-# synthetic library's imposed one, the recorded one of the real formats that have it).
-# Every retargeted clip is in the accuracy report: those without an elbow ground truth (the
-# videos, most motion capture) listed as such.
+# The retargeting checked against ground truth where a clip carries an elbow angle (the
+# synthetic library's imposed one, the recorded one of the real formats that have it); every
+# other real recording (the videos, most motion capture) is listed as having none.
 ACCURACY_CLIPS = [(SYNTHETIC_SOURCE, name) for name in SYNTHETIC.all_clip_names()] + list(
     REAL_RECORDINGS
 )

@@ -17,7 +17,8 @@ except ValueError as failure:
     raise WorkflowError(f"{_config_sources()}: {failure}") from None
 
 # Every clip that is retargeted, as (source, clip): the synthetic library, the real
-# recordings, the videos, the multi-view videos. Clips without a task label are read too, and listed as dropped.
+# recordings, the videos, the multi-view videos. Clips without a task label are read too,
+# and listed as dropped.
 DATASET_CLIPS = (
     [(SYNTHETIC_SOURCE, name) for name in SYNTHETIC.all_clip_names()]
     + sorted(REAL_SOURCES)

@@ -42,6 +42,7 @@ from exoadapt.video.blazepose import LANDMARK, LANDMARK_NAMES
 from exoadapt.video.calibration import Camera, CameraCalibration
 from exoadapt.video.landmarks import BLAZEPOSE_LANDMARKS, PeopleLandmarks
 from exoadapt.video.triangulation import (
+    MAX_SUBSET_VIEWS,
     ReadingCheck,
     TrackSettings,
     best_reading,
@@ -356,6 +357,13 @@ def reconstruct(
     names = [view.camera for view in views]
     readings = [reading.subset(names) for reading in readings]
     fps = check_views(views, readings[0])
+    if settings.selection == "in_time" and len(views) > MAX_SUBSET_VIEWS:
+        raise InputError(
+            readings[0].source,
+            f"{len(views)} views: choosing views over the clip takes at most "
+            f"{MAX_SUBSET_VIEWS} (every subset is a candidate); set "
+            "video.multiview_settings.selection: per_frame",
+        )
     associations, checks = [], []
     for reading in readings:
         people, affinities = associate(views, reading, settings)
