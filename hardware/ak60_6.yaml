@@ -86,3 +86,35 @@ hard_caps:
   reply_timeout_s: 0.02
   watchdog_s: 0.03
   min_control_rate_hz: 100.0
+
+# How a session starts (exoadapt.control.session). Judgements for a worn elbow, not a
+# standard's figures; each bounds what the software asks for in the first second.
+start:
+  # |first reference - measured angle| above this: the session is refused before any
+  # torque. At kp 20, 0.2 rad asks for 4 N m; a replay or forecast that starts farther
+  # from where the arm is belongs to another posture.
+  max_mismatch_rad: 0.2
+  # The torque limit and both gains ramp linearly from 0 to their full values over this
+  # time from the first reply: the wearer feels the assistance build, never a step.
+  ramp_s: 0.5
+  # The commanded position reference moves no faster than this, at start and after (the
+  # elbow's speed limit above: a reference that jumps asks for what the arm may not do).
+  reference_rate_rad_s: 8.0
+  # The motor's temperature at the first reply must lie here. An idle winding sits near
+  # the room's; a reading outside means a wrong temperature_offset_c for this unit (the
+  # v2 byte reads degC + 40 on some units only) or a motor still hot from the last session.
+  idle_temperature_c: [0.0, 50.0]
+
+# How a session stops. A stop (a fault, the e-stop, the end) is first damped: kp 0, kd
+# damping_kd, no torque, for damped_s, so the arm and the link are slowed rather than
+# dropped onto the wearer; then the zero command and the exit frame (limp). Limp at once
+# for a motor error or over-temperature (the drive itself is suspect) and when the damped
+# command cannot be sent. Every stop frame is sent with send_timeout_s and retried for
+# retry_s: long enough to outlast one bus-off recovery with restart-ms 100
+# (hardware/BRINGUP.md). A stop that could not send its exit frame is reported as failed
+# (log, summary.json, exit status 3): only the hardware e-stop then removes power.
+stop:
+  damping_kd: 1.0        # N m s/rad; x the 8 rad/s speed limit = 8 N m, within the 9 N m peak
+  damped_s: 0.3
+  send_timeout_s: 0.005
+  retry_s: 0.25

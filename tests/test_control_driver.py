@@ -1,10 +1,13 @@
 """The driver on a virtual bus: replies parsed into telemetry, a listener that survives any
-frame, the clean stop's order even when a send fails, every frame in the traffic log."""
+frame, sends with a timeout, the clean stop retried through a refused send or a bus-off
+and reported when it could not get out, telemetry as old as its frame, every frame in the
+traffic log."""
 
 from __future__ import annotations
 
 import itertools
 import os
+import time
 
 import can
 import pytest
@@ -108,42 +111,134 @@ def test_the_bus_filter_passes_the_reply_id_alone():
         }
 
 
-class FailingOnceBus(VirtualBus):
-    """A virtual bus whose first send fails as a full transmit queue does."""
+class RefusingBus(VirtualBus):
+    """A virtual bus that refuses sends as a full transmit queue or a bus-off does: the
+    first ``fail_first`` sends, then every send while ``refuse(message)`` says so."""
 
-    failed = False
+    def __init__(self, *args, fail_first: int = 0, refuse=None, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.fail_first = fail_first
+        self.refuse = refuse or (lambda message: False)
+        self.timeouts: list[float | None] = []
 
     def send(self, msg, timeout=None):
-        if not self.failed:
-            self.failed = True
-            raise can.CanOperationError("transmit buffer full")
+        self.timeouts.append(timeout)
+        if self.fail_first > 0 or self.refuse(msg):
+            self.fail_first -= 1
+            raise can.CanOperationError("Transmit buffer full [Error Code 105]")
         super().send(msg, timeout)
 
 
-def test_the_clean_stop_sends_the_exit_frame_even_when_the_zero_command_fails(tmp_path):
-    channel = f"driver-test-{os.getpid()}-{next(_channels)}"
-    host = FailingOnceBus(channel=channel)
-    motor = can.Bus(interface="virtual", channel=channel)
-    log = CanTrafficLog(tmp_path / "can.log")
-    driver = MotorDriver(host, DEVICE, traffic_log=log)
-    try:
-        driver.stop_motor()  # the zero command fails, the exit frame goes out
-        assert motor.recv(1.0).data == DEVICE.protocol.exit
-        assert driver.stopped_at is not None
-        driver.stop_motor()  # again: both frames this time
-        assert bytes(motor.recv(1.0).data) == pack_command(MITCommand.zero(), DEVICE.protocol)
-        assert motor.recv(1.0).data == DEVICE.protocol.exit
-    finally:
+@pytest.fixture
+def refusing(tmp_path):
+    made = []
+
+    def make(**kwargs):
+        channel = f"driver-test-{os.getpid()}-{next(_channels)}"
+        host = RefusingBus(channel=channel, **kwargs)
+        motor = can.Bus(interface="virtual", channel=channel)
+        log = CanTrafficLog(tmp_path / "can.log")
+        driver = MotorDriver(host, DEVICE, traffic_log=log)
+        made.append((driver, log, host, motor))
+        return driver, host, motor, log
+
+    yield make
+    for driver, log, host, motor in made:
         driver.close()
         log.close()
         host.shutdown()
         motor.shutdown()
-    frames = read_can_log(tmp_path / "can.log").frames
-    assert [bytes(f.data) for f in frames if not f.is_rx] == [
-        DEVICE.protocol.exit,
-        pack_command(MITCommand.zero(), DEVICE.protocol),
-        DEVICE.protocol.exit,
+
+
+def sent_frames(log: CanTrafficLog, tmp_path) -> list[bytes]:
+    log.close()  # published
+    return [bytes(f.data) for f in read_can_log(tmp_path / "can.log").frames if not f.is_rx]
+
+
+ZERO = pack_command(MITCommand.zero(), DEVICE.protocol)
+
+
+def test_every_send_has_the_device_files_timeout(refusing):
+    driver, host, _, _ = refusing()
+    driver.enter()
+    driver.command(MITCommand.zero())
+    assert host.timeouts == [DEVICE.stop.send_timeout_s] * 2
+
+
+def test_a_stop_frame_the_bus_refuses_is_retried(refusing, tmp_path):
+    driver, _, motor, log = refusing(fail_first=3)  # a full queue for three tries
+    outcome = driver.stop_motor()
+    assert outcome.sent and outcome.failures == ()
+    assert driver.stopped_at is not None
+    assert bytes(motor.recv(1.0).data) == ZERO
+    assert motor.recv(1.0).data == DEVICE.protocol.exit
+    driver.stop_motor()  # again: both frames again
+    assert sent_frames(log, tmp_path) == [ZERO, DEVICE.protocol.exit] * 2
+
+
+def test_a_bus_off_that_recovers_within_the_retry_time_still_stops(refusing):
+    """A bus-off recovered by the controller's restart-ms (100 ms in hardware/BRINGUP.md):
+    the stop's retries outlast it."""
+    off_until = time.monotonic() + 0.1
+    driver, _, motor, _ = refusing(refuse=lambda message: time.monotonic() < off_until)
+    outcome = driver.stop_motor()
+    assert time.monotonic() >= off_until
+    assert outcome.sent and driver.stopped_at is not None
+    assert "the zero command not sent" not in " ".join(outcome.failures)
+    assert bytes(motor.recv(1.0).data) == ZERO
+    assert motor.recv(1.0).data == DEVICE.protocol.exit
+
+
+def test_a_stop_that_cannot_send_its_exit_frame_says_so(refusing, tmp_path, caplog):
+    driver, _, _, log = refusing(refuse=lambda message: True)  # bus-off, never recovered
+    began = time.monotonic()
+    outcome = driver.stop_motor()
+    took = time.monotonic() - began
+    assert not outcome.sent and driver.stopped_at is None
+    assert [f.split(" not sent")[0] for f in outcome.failures] == [
+        "the zero command",
+        "the exit frame",
     ]
+    assert driver.stop_failure.startswith("the exit frame not sent")
+    assert "Transmit buffer full" in driver.stop_failure
+    # Bounded: each frame is retried for retry_s, then given up.
+    assert 2 * DEVICE.stop.retry_s <= took < 2 * DEVICE.stop.retry_s + 0.5
+    assert "THE MOTOR MAY STILL BE IN MOTOR MODE" in caplog.text
+    assert sent_frames(log, tmp_path) == []
+
+
+def test_the_exit_frame_goes_out_when_only_the_zero_command_fails(refusing, tmp_path):
+    driver, _, motor, log = refusing(refuse=lambda message: bytes(message.data) == ZERO)
+    outcome = driver.stop_motor()
+    assert outcome.sent and driver.stopped_at is not None
+    assert len(outcome.failures) == 1 and outcome.failures[0].startswith("the zero command")
+    assert motor.recv(1.0).data == DEVICE.protocol.exit
+    assert sent_frames(log, tmp_path) == [DEVICE.protocol.exit]
+
+
+def test_telemetry_age_counts_from_the_frames_receive_stamp():
+    """On socketcan a frame's timestamp is the kernel's receive time: a reply that waited
+    50 ms in a queue is 50 ms old when the loop reads it."""
+    channel = f"driver-test-{os.getpid()}-{next(_channels)}"
+    host = can.Bus(interface="virtual", channel=channel)
+    motor = can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
+    driver = MotorDriver(host, DEVICE, frame_timestamps=True)
+    try:
+        waited = reply(1.0)
+        waited.timestamp = time.time() - 0.05
+        motor.send(waited)
+        telemetry = driver.wait_for_reply(0, 2.0)
+        assert telemetry is not None
+        assert driver.clock() - telemetry.received_at >= 0.05
+        fresh = reply(1.1)
+        fresh.timestamp = time.time()
+        motor.send(fresh)
+        telemetry = driver.wait_for_reply(1, 2.0)
+        assert telemetry is not None and driver.clock() - telemetry.received_at < 0.04
+    finally:
+        driver.close()
+        host.shutdown()
+        motor.shutdown()
 
 
 def test_received_frames_reach_the_traffic_log(buses, tmp_path):

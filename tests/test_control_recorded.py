@@ -60,7 +60,7 @@ def emulated(request, tmp_path_factory) -> dict:
             out=folder / "session",
             replay=replay,
             channel=f"recorded-test-{os.getpid()}-{next(_channels)}",
-            duration_s=0.4,
+            duration_s=0.8,  # past the start ramp
             rate_hz=500.0,
             firmware=firmware,
             timing="lockstep",
@@ -127,7 +127,7 @@ def test_q_and_commands_match_the_sessions_own_telemetry(emulated):
         # row's command went out: it answers the row before.
         allow_exact_matches=False,
     )
-    sent = sent[sent["status"] == "run"]
+    sent = sent[sent["status"].isin(["ramp", "run"])]
     assert len(sent) > 190
     command_level = resolution(device.protocol.position, 16) / 2
     np.testing.assert_allclose(
@@ -136,7 +136,8 @@ def test_q_and_commands_match_the_sessions_own_telemetry(emulated):
     np.testing.assert_allclose(
         sent["command_kp"], sent["telemetry_kp"], atol=resolution(device.protocol.kp, 12) / 2
     )
-    assert sent["command_kp"].gt(0).all()
+    assert sent["command_kp"].iloc[1:].gt(0).all()  # the start ramp's first cycle: kp 0
+    assert sent["command_kp"].is_monotonic_increasing
 
 
 def test_enabled_is_between_the_enter_and_the_exit_frame(emulated):
@@ -153,7 +154,8 @@ def test_enabled_is_between_the_enter_and_the_exit_frame(emulated):
 
 def test_the_tracking_error_of_the_emulated_session_is_small_and_finite(emulated):
     error = tracking_error_rad(emulated["session"])
-    assert 0 < error < 0.2
+    # Past the start ramp, a 0.3 rad 0.8 Hz sine tracked at kp 20 with no wearer.
+    assert 0 < error < 0.25
 
 
 @pytest.mark.parametrize("writer", [can.BLFWriter, can.ASCWriter], ids=["blf", "asc"])

@@ -1,7 +1,8 @@
-"""The session runner on the emulator, by fault injection: every fault ends the session
-with the clean stop (a zero command, then the exit frame) within three control periods of
-its onset, counted in control cycles and measured on the traffic log, with the telemetry
-up to the fault on disk; a SIGKILLed session keeps what it recorded."""
+"""The session runner on the emulator, by fault injection: every fault begins the stop (the
+damped stop, or limp at once where ``LIMP_AT_ONCE`` says) within three control periods of
+its onset, counted in control cycles and measured on the traffic log, and ends it with the
+clean stop (a zero command, then the exit frame), with the telemetry up to the fault on
+disk; a SIGKILLed session keeps what it recorded."""
 
 from __future__ import annotations
 
@@ -13,21 +14,23 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import can
 import numpy as np
 import pandas as pd
 import pytest
+from can.interfaces.virtual import VirtualBus
 
 from exoadapt.control.controller import ReplayPredictor
 from exoadapt.control.device import read_device
 from exoadapt.control.driver import MotorDriver
 from exoadapt.control.emulator import SIMULATED_EPOCH_S, Corruption, MotorEmulator
-from exoadapt.control.protocol import MITCommand, pack_command
+from exoadapt.control.protocol import MITCommand, MotorReply, pack_command, reply_frame
 from exoadapt.control.runner import SessionPaths, SessionRequest, run_session
-from exoadapt.control.safety import EStop
-from exoadapt.control.session import ControlLoop, LoopSettings
+from exoadapt.control.safety import LIMP_AT_ONCE, EStop
+from exoadapt.control.session import DAMPING, ControlLoop, LoopSettings
 from exoadapt.control.telemetry import read_can_log, read_completion, read_telemetry
 from exoadapt.errors import InputError
 from exoadapt.paths import REPO_ROOT
@@ -106,17 +109,49 @@ def clean_stop_time(paths: SessionPaths, device) -> float:
     raise AssertionError("no exit frame was sent")
 
 
+def damped_command(device) -> MITCommand:
+    return MITCommand(0.0, 0.0, 0.0, device.stop.damping_kd, 0.0)
+
+
+def stop_began(paths: SessionPaths, device, after: float) -> float:
+    """The wall time of the first stop frame (damped or zero command) sent after ``after``."""
+    stops = {pack_command(c, device.protocol) for c in (damped_command(device), MITCommand.zero())}
+    for frame in read_can_log(paths.can_log).frames:
+        if not frame.is_rx and frame.timestamp >= after and bytes(frame.data) in stops:
+            return frame.timestamp
+    raise AssertionError("no stop frame was sent")
+
+
+def split_stop(telemetry: pd.DataFrame, device, reason: str) -> pd.DataFrame:
+    """The rows up to the stop's own, checking those after it: the damped stop's, held for
+    ``stop.damped_s`` (none where the motor goes limp at once)."""
+    damping = telemetry["status"] == DAMPING
+    decided = telemetry[~damping]
+    assert decided["status"].iloc[-1] == reason
+    assert decided["status"].iloc[:-1].isin(["ramp", "run"]).all()
+    assert damping.sum() == 0 or damping.iloc[len(decided) :].all()  # only after the stop
+    if reason in LIMP_AT_ONCE:
+        assert not damping.any()
+    else:
+        held = damping.sum() / device.limits.control_rate_hz
+        assert held == pytest.approx(device.stop.damped_s, abs=2 / device.limits.control_rate_hz)
+        rows = telemetry[damping]
+        assert (rows["command_kp"] == 0).all() and (rows["command_kd"] > 0).all()
+    return decided
+
+
 def assert_stopped_cleanly(summary, paths, device, onset: float, reason: str) -> dict:
     assert summary["stop_reason"] == reason, summary["stop_message"]
+    assert summary["stopped_cleanly"] and summary["stop_failure"] == ""
     telemetry = read_telemetry(paths.telemetry)
     assert read_completion(paths.telemetry) is not None
-    assert telemetry["status"].iloc[-1] == reason
-    assert (telemetry["status"].iloc[:-1] == "run").all()
-    after = telemetry[telemetry["wall_time"] > onset]
+    decided = split_stop(telemetry, device, reason)
+    after = decided[decided["wall_time"] > onset]
     assert 1 <= len(after) <= STOP_WITHIN_CYCLES + 1, len(after)  # the stop's own row too
-    assert (telemetry["wall_time"] < onset).sum() > 10  # what came before is on disk
-    stopped = clean_stop_time(paths, device)
-    return {"cycles": len(after) - 1, "stop_ms": (stopped - onset) * 1e3}
+    assert (decided["wall_time"] < onset).sum() > 10  # what came before is on disk
+    began = stop_began(paths, device, onset)
+    assert began <= clean_stop_time(paths, device)
+    return {"cycles": len(after) - 1, "stop_ms": (began - onset) * 1e3}
 
 
 # Faults other than the bus's own are tested with a stale-telemetry limit this long: the
@@ -150,8 +185,9 @@ def test_a_healthy_session_runs_to_its_end_and_tracks(tmp_path, replay):
     summary = run_session(request(tmp_path, replay, duration_s=2.0), device=device)
     assert summary["stop_reason"] == "end_of_session"
     telemetry = read_telemetry(SessionPaths(tmp_path / "session").telemetry)
-    assert len(telemetry) == summary["cycles"] + 1
-    steady = telemetry[telemetry["t"] > 0.5]
+    decided = split_stop(telemetry, device, "end_of_session")
+    assert len(decided) == summary["cycles"] + 1
+    steady = decided[decided["t"] > 0.5]
     error = np.degrees(np.sqrt(np.mean((steady["q"] - steady["q_reference"]) ** 2)))
     assert error < 5.0, f"tracking RMSE {error:.2f} deg"
     assert clean_stop_time(SessionPaths(tmp_path / "session"), device) > 0
@@ -252,9 +288,10 @@ def test_a_position_limit_breach_stops(tmp_path, replay):
     pushed.cancel()
     assert summary["stop_reason"] == "position_out_of_range"
     telemetry = read_telemetry(SessionPaths(tmp_path / "session").telemetry)
+    decided = split_stop(telemetry, device, "position_out_of_range")
     limit = device.limits.position.high + 0.05
-    beyond = telemetry.index[telemetry["q"] > limit]
-    assert len(beyond) and beyond[0] == telemetry.index[-1]  # stopped in the breaching cycle
+    beyond = decided.index[decided["q"] > limit]
+    assert len(beyond) and beyond[0] == decided.index[-1]  # stopped in the breaching cycle
     assert clean_stop_time(SessionPaths(tmp_path / "session"), device) > 0
 
 
@@ -434,7 +471,7 @@ def test_lockstep_sessions_are_reproducible(tmp_path, replay):
         tables.append(read_telemetry(SessionPaths(tmp_path / name / "session").telemetry))
     measured = [c for c in tables[0].columns if c not in ("wall_time", "compute_s")]
     pd.testing.assert_frame_equal(tables[0][measured], tables[1][measured])
-    assert len(tables[0]) == 501
+    assert (tables[0]["status"] != DAMPING).sum() == 501
 
 
 LOCKSTEP_FAULTS = [
@@ -480,10 +517,11 @@ def test_at_500_hz_in_lockstep_a_fault_stops_within_three_periods(
     telemetry = read_telemetry(paths.telemetry)
     period = 1.0 / LOCKSTEP_HZ
     onset = injected[0] - start[0]
-    stop_t = telemetry["t"].iloc[-1]
+    decided = split_stop(telemetry, scaled_device().at_rate(LOCKSTEP_HZ), reason)
+    stop_t = decided["t"].iloc[-1]
     periods = (stop_t - onset) / period
     assert 0 < periods <= STOP_WITHIN_CYCLES + 1e-6, periods
-    assert (telemetry["status"].iloc[:-1] == "run").all() and (telemetry["t"] < onset).sum() > 200
+    assert (decided["t"] < onset).sum() > 200
     sent = [f for f in read_can_log(paths.can_log).frames if not f.is_rx]
     zero = pack_command(MITCommand.zero(), scaled_device().protocol)
     exits = [i for i, f in enumerate(sent) if bytes(f.data) == scaled_device().protocol.exit]
@@ -529,3 +567,257 @@ def test_the_loop_commands_the_forecast_by_its_reference_timing(tmp_path, replay
     lead_s = horizon if reference == "lead" else 0.0
     expected = [oracle.angle(t + lead_s) for t in now]
     np.testing.assert_allclose(run["q_reference"], expected, atol=1e-6)
+
+
+# --- The stop that gets through, the guarded start, the strict receive filter ---------------
+class BusOff(VirtualBus):
+    """The session's bus, which goes bus-off on demand: every send refused until it comes
+    back (a controller with restart-ms recovers by itself; without, never)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.off_until = -math.inf
+
+    def go_off(self, duration_s: float) -> None:
+        self.off_until = time.monotonic() + duration_s
+
+    def send(self, msg, timeout=None):
+        if time.monotonic() < self.off_until:
+            raise can.CanOperationError("Network is down [Error Code 100]")
+        super().send(msg, timeout)
+
+
+def bus_off_session(tmp_path, replay, off_s: float, **changes):
+    """A session whose bus goes off for ``off_s`` 0.6 s in; the summary and the onset."""
+    buses: list[BusOff] = []
+
+    def open_bus(request: SessionRequest) -> BusOff:
+        buses.append(BusOff(channel=request.channel, preserve_timestamps=True))
+        return buses[-1]
+
+    injector = Injector(lambda e: buses[0].go_off(off_s))
+    changes.setdefault("reply_timeout_s", UNRELATED_REPLY_TIMEOUT_S)
+    try:
+        summary = run_session(
+            request(tmp_path, replay, **changes),
+            emulator_setup=injector,
+            device=scaled_device(),
+            bus_factory=open_bus,
+        )
+    finally:
+        injector.cancel()
+    assert injector.at is not None
+    return summary, injector.at
+
+
+def test_a_bus_off_stops_the_session_and_the_retried_stop_gets_through(tmp_path, replay):
+    device = scaled_device()
+    summary, onset = bus_off_session(tmp_path, replay, off_s=0.1)
+    assert summary["stop_reason"] == "send_failure", summary["stop_message"]
+    assert summary["stopped_cleanly"] and summary["stop_failure"] == ""
+    paths = SessionPaths(tmp_path / "session")
+    split_stop(read_telemetry(paths.telemetry), device, "send_failure")  # limp: no damping
+    # The exit frame went out once the bus was back, within the retry time.
+    exit_at = clean_stop_time(paths, device)
+    assert onset + 0.1 - 0.01 <= exit_at <= onset + 0.1 + device.stop.retry_s
+
+
+def test_a_stop_that_cannot_get_out_is_reported_and_fails_the_command(
+    tmp_path, replay, monkeypatch, caplog
+):
+    from exoadapt.control import runner
+
+    real_run_session = runner.run_session
+    summaries = []
+
+    def session(request: SessionRequest) -> dict:
+        summary, _ = bus_off_session(
+            tmp_path, replay, off_s=math.inf, out=request.out, duration_s=request.duration_s
+        )
+        summaries.append(summary)
+        return summary
+
+    monkeypatch.setattr(runner, "run_session", session)
+    argv = ["--subject", "S01", "--task", "bus_off", "--out", str(tmp_path / "session"),
+            "--replay", str(replay), "--rate", str(RATE_HZ), "--duration", "2"]  # fmt: skip
+    assert runner.main(argv) == runner.EXIT_STOP_FAILED
+    assert real_run_session is not session
+    summary = summaries[0]
+    assert not summary["stopped_cleanly"]
+    assert summary["stop_failure"].startswith("the exit frame not sent")
+    written = SessionPaths(tmp_path / "session")
+    assert read_completion(written.telemetry) is not None  # telemetry kept, summary written
+    assert '"stopped_cleanly": false' in written.summary.read_text()
+    assert "THE MOTOR MAY STILL BE IN MOTOR MODE" in caplog.text
+    assert "the stop failed" in caplog.text
+
+
+def test_a_start_far_from_the_arm_is_refused_before_any_torque(tmp_path, replay):
+    emulators: list[MotorEmulator] = []
+
+    def arm_elsewhere(emulator: MotorEmulator) -> None:  # the replay starts at 1.0 rad
+        emulators.append(emulator)
+        emulator.plant.reset(1.5)
+
+    summary = run_session(
+        lockstep_request(tmp_path, replay, duration_s=1.0, load_kg=2.0),
+        emulator_setup=arm_elsewhere,
+    )
+    assert summary["stop_reason"] == "start_mismatch"
+    assert "refused to start" in summary["stop_message"]
+    assert "start.max_mismatch_rad 0.2" in summary["stop_message"]
+    telemetry = read_telemetry(SessionPaths(tmp_path / "session").telemetry)
+    assert not (telemetry["status"] == DAMPING).any()  # limp: nothing was applied
+    assert (telemetry["torque_commanded"].fillna(0.0).abs() < 1e-9).all()
+    assert not emulators[0].state().enabled
+
+
+def test_the_start_ramps_the_torque_limit_gains_and_reference_rate(tmp_path, replay):
+    """The arm 0.15 rad from the replay's start, carrying 2 kg, held by its wearer: the PD
+    pull and the gravity feed-forward build over start.ramp_s, never past the ramped bound,
+    and the commanded reference slews to the replay at most at start.reference_rate_rad_s."""
+    device = read_device()
+
+    def held_elsewhere(emulator: MotorEmulator) -> None:
+        emulator.plant.reset(1.15)
+        emulator.set_human_torque(lambda t, q, dq: 30.0 * (1.15 - q) - 1.0 * dq)
+
+    summary = run_session(
+        lockstep_request(tmp_path, replay, duration_s=1.0, load_kg=2.0),
+        emulator_setup=held_elsewhere,
+    )
+    assert summary["stop_reason"] == "end_of_session"
+    telemetry = read_telemetry(SessionPaths(tmp_path / "session").telemetry)
+    rows = telemetry[telemetry["status"].isin(["ramp", "run"])]
+    first = rows["t"].iloc[0]
+    fraction = np.clip((rows["t"] - first) / device.start.ramp_s, 0.0, 1.0)
+    ramp = rows["status"] == "ramp"
+    assert ramp.iloc[0] and not ramp.iloc[-1]
+    assert rows.loc[ramp, "t"].iloc[-1] - first == pytest.approx(device.start.ramp_s, abs=0.003)
+    assert (rows["torque_allowed"] <= device.limits.peak_torque_nm * fraction + 1e-9).all()
+    assert (rows["torque_commanded"].abs() <= rows["torque_allowed"] + 1e-6).all()
+    assert (rows["command_kp"] <= 20.0 * fraction + 1e-9).all()
+    assert (rows["command_kd"] <= 0.5 * fraction + 1e-9).all()
+    assert rows["torque_commanded"].abs().max() > 1.0  # it did assist, once ramped
+    steps = np.abs(np.diff(rows["command_position"].to_numpy()))
+    dt = np.diff(rows["t"].to_numpy())
+    assert (steps <= device.start.reference_rate_rad_s * dt + 1e-9).all()
+    assert rows["limited"].str.contains("reference_rate_limited").any()
+
+
+def test_a_motor_reading_an_implausible_idle_temperature_is_refused(tmp_path, replay):
+    summary = run_session(
+        lockstep_request(tmp_path, replay, duration_s=0.5),
+        emulator_setup=lambda emulator: emulator.update_faults(temperature_c=-15.0),
+    )
+    assert summary["stop_reason"] == "implausible_temperature"
+    assert "temperature_offset_c (-40)" in summary["stop_message"]
+
+
+class ForeignNode(threading.Thread):
+    """Another node on the motor's bus: every 2 ms an error frame and a remote frame on the
+    master id with byte 0 equal to the motor's id, another motor's reply on the master id,
+    and a well-formed reply of this motor on another id; each claims the arm at 0.3 rad."""
+
+    def __init__(self, channel: str, device) -> None:
+        super().__init__(daemon=True)
+        self.bus = can.Bus(interface="virtual", channel=channel)
+        self.stopping = threading.Event()
+        fake = MotorReply(device.motor_id, 0.3, 0.0, 0.0, 30.0, 0)
+        data = reply_frame(fake, device).data
+        other = reply_frame(fake, replace(device, motor_id=device.motor_id + 1)).data
+        self.messages = [
+            can.Message(arbitration_id=0, data=data, is_extended_id=False, is_error_frame=True),
+            can.Message(arbitration_id=0, is_extended_id=False, is_remote_frame=True, dlc=8),
+            can.Message(arbitration_id=0, data=other, is_extended_id=False),
+            can.Message(arbitration_id=0x010, data=data, is_extended_id=False),
+        ]
+
+    def run(self) -> None:
+        while not self.stopping.wait(0.002):
+            for message in self.messages:
+                self.bus.send(message)
+
+    def stop(self) -> None:
+        self.stopping.set()
+        self.join()
+        self.bus.shutdown()
+
+
+def test_a_foreign_nodes_frames_are_never_telemetry(tmp_path, replay):
+    """The staleness stop fires on time although the bus stays busy with frames that look
+    like this motor's (the drive falls silent 0.6 s in)."""
+    device = scaled_device()
+    nodes: list[ForeignNode] = []
+    session = request(tmp_path, replay)
+
+    def start_node(emulator: MotorEmulator) -> None:
+        nodes.append(ForeignNode(session.channel, device))
+        nodes[0].start()
+        silence(emulator)
+
+    silence = Injector(lambda e: e.update_faults(unresponsive=True))
+    try:
+        summary = run_session(session, emulator_setup=start_node, device=device)
+    finally:
+        silence.cancel()
+        for node in nodes:
+            node.stop()
+    paths = SessionPaths(tmp_path / "session")
+    measured = assert_stopped_cleanly(summary, paths, device, silence.at, "stale_telemetry")
+    assert measured["cycles"] <= STOP_WITHIN_CYCLES
+    telemetry = read_telemetry(paths.telemetry)
+    assert (telemetry["q"].dropna() > 0.5).all()  # never the foreign 0.3 rad
+    assert summary["listener"]["malformed"] > 100  # error, remote, another motor's: counted
+    # The filter kept the other id from the traffic log too (the log keeps error frames).
+    logged = [f for f in read_can_log(paths.can_log).frames if f.is_rx]
+    assert logged and all(f.arbitration_id == 0 for f in logged)
+
+
+def test_the_thermal_budget_carries_from_one_session_to_the_next(tmp_path, replay):
+    from exoadapt.control.safety import ThermalBudget, allowed_torque
+    from exoadapt.control.thermal import close_budget, read_state, state_path
+
+    limits = read_device().limits
+    folder, channel = tmp_path / "thermal", f"thermal-test-{os.getpid()}"
+    path = state_path(folder, channel, 1)
+    # The motor left most of its budget spent a moment ago.
+    close_budget(path, "m", ThermalBudget(limits, mean_square_nm2=8.1), time.time())
+
+    def session(name: str) -> float:
+        """The thermal budget's allowed torque as the session began (its second cycle's
+        bound over the start ramp's fraction then)."""
+        run_session(
+            lockstep_request(
+                tmp_path / name, replay, duration_s=0.3, channel=channel, thermal_state=folder
+            ),
+            emulator_setup=lambda e: e.set_human_torque(lambda t, q, dq: 30.0 * (1.0 - q)),
+        )
+        table = read_telemetry(SessionPaths(tmp_path / name / "session").telemetry)
+        fraction = (table["t"].iloc[1] - table["t"].iloc[0]) / read_device().start.ramp_s
+        return float(table["torque_allowed"].iloc[1] / fraction)
+
+    assert session("a") == pytest.approx(allowed_torque(8.1, limits), abs=0.05)
+    left = read_state(path)
+    assert left is not None and left.open_until is None
+    assert 7.8 < left.mean_square_nm2 < 8.1  # cooled over the session, barely heated
+    second = session("b")
+    assert second == pytest.approx(allowed_torque(left.mean_square_nm2, limits), abs=0.05)
+    assert second < limits.peak_torque_nm - 2.0  # not a cold motor
+    # A session that never closed its state (killed): the next takes the budget as spent.
+    path.write_text(path.read_text().replace('"open_until": null', f'"open_until": {time.time()}'))
+    assert session("c") == pytest.approx(limits.continuous_torque_nm, abs=0.05)
+
+
+def test_a_broken_thermal_state_is_named_and_starts_nothing(tmp_path, replay):
+    folder = tmp_path / "thermal"
+    folder.mkdir()
+    request_ = lockstep_request(tmp_path, replay, duration_s=0.5, thermal_state=folder)
+    from exoadapt.control.thermal import state_path
+
+    broken = state_path(folder, request_.channel, 1)
+    broken.write_text("{not json")
+    with pytest.raises(InputError, match="not a thermal state") as error:
+        run_session(request_)
+    assert str(broken) in str(error.value)
+    assert not (tmp_path / "session").exists()

@@ -115,6 +115,43 @@ class HardCaps:
 
 
 @dataclass(frozen=True)
+class StartSettings:
+    """How a session starts (``exoadapt.control.session``): refused when the first reference
+    is farther than ``max_mismatch_rad`` from the measured angle, or when the motor's
+    temperature at start lies outside ``idle_temperature_c`` (a wrong sensor offset, or a
+    motor still hot); the torque limit and the gains ramp from zero over ``ramp_s``; the
+    commanded reference moves no faster than ``reference_rate_rad_s``, then and after."""
+
+    max_mismatch_rad: float
+    ramp_s: float
+    reference_rate_rad_s: float
+    idle_temperature_c: Span
+
+    def __post_init__(self) -> None:
+        if not (self.max_mismatch_rad > 0 and self.ramp_s >= 0 and self.reference_rate_rad_s > 0):
+            raise ValueError(f"start settings must be positive: {self}")
+
+
+@dataclass(frozen=True)
+class StopSettings:
+    """How a session stops: a damped stop (kp 0, kd ``damping_kd``, no torque) for
+    ``damped_s``, then the zero command and the exit frame; every stop frame is sent with a
+    ``send_timeout_s`` timeout and retried for ``retry_s`` before the stop is given up as
+    failed (and said so)."""
+
+    damping_kd: float
+    damped_s: float
+    send_timeout_s: float
+    retry_s: float
+
+    def __post_init__(self) -> None:
+        if not (self.damping_kd >= 0 and self.damped_s >= 0):
+            raise ValueError(f"stop.damping_kd and stop.damped_s must be >= 0: {self}")
+        if not (self.send_timeout_s > 0 and self.retry_s >= self.send_timeout_s):
+            raise ValueError(f"stop: need 0 < send_timeout_s <= retry_s: {self}")
+
+
+@dataclass(frozen=True)
 class Device:
     model: str
     motor_id: int
@@ -129,6 +166,8 @@ class Device:
     error_codes: dict[int, str]
     limits: Limits
     hard_caps: HardCaps
+    start: StartSettings
+    stop: StopSettings
 
     def __post_init__(self) -> None:
         if not 0 < self.motor_id < 0x80:
@@ -149,6 +188,12 @@ class Device:
             (-limits.position.low, -position.low, "limits.position_rad", "the protocol's range"),
             (limits.kp_max, protocol.kp.high, "limits.kp_max", "the protocol's kp range"),
             (limits.kd_max, protocol.kd.high, "limits.kd_max", "the protocol's kd range"),
+            (self.stop.damping_kd, limits.kd_max, "stop.damping_kd", "limits.kd_max"),
+            # The damped stop's torque at the speed limit stays within the peak.
+            (self.stop.damping_kd * limits.speed_rad_s, limits.peak_torque_nm,
+             "stop.damping_kd x limits.speed_rad_s", "limits.peak_torque_nm"),
+            (self.start.reference_rate_rad_s, limits.speed_rad_s, "start.reference_rate_rad_s",
+             "limits.speed_rad_s"),
         )  # fmt: skip
         for value, bound, name, source in checks:
             if value > bound:
@@ -240,6 +285,18 @@ def _device(document: dict[str, Any], firmware: str | None) -> Device:
             reply_timeout_s=float(document["hard_caps"]["reply_timeout_s"]),
             watchdog_s=float(document["hard_caps"]["watchdog_s"]),
             min_control_rate_hz=float(document["hard_caps"]["min_control_rate_hz"]),
+        ),
+        start=StartSettings(
+            max_mismatch_rad=float(document["start"]["max_mismatch_rad"]),
+            ramp_s=float(document["start"]["ramp_s"]),
+            reference_rate_rad_s=float(document["start"]["reference_rate_rad_s"]),
+            idle_temperature_c=_span(document["start"]["idle_temperature_c"]),
+        ),
+        stop=StopSettings(
+            damping_kd=float(document["stop"]["damping_kd"]),
+            damped_s=float(document["stop"]["damped_s"]),
+            send_timeout_s=float(document["stop"]["send_timeout_s"]),
+            retry_s=float(document["stop"]["retry_s"]),
         ),
     )
 

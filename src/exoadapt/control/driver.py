@@ -13,9 +13,20 @@ listener, nor the traffic log; error and remote frames, which a filter on the id
 through, are dropped and counted as malformed, as is any frame that is not this motor's
 reply. None of them is telemetry, so none resets the staleness timer.
 
+Every send has a timeout (the device file's ``stop.send_timeout_s``): a full transmit
+queue or a bus-off raises instead of blocking the loop, or a watchdog's stop behind it.
+
 ``stop_motor`` is the clean stop: a zero command (no torque, no stiffness), then the exit
-frame. It may be called from any thread (the watchdog's, a signal path, the loop) and more
-than once; a failing send does not keep it from trying the exit frame.
+frame, each retried for ``stop.retry_s`` (a bus-off recovers within ``restart-ms``). It may
+be called from any thread (the watchdog's, a signal path, the loop) and more than once; a
+failing zero command does not keep it from trying the exit frame. ``stopped_at`` is set
+only when the exit frame went out; a stop that could not send it says so in its
+``StopOutcome`` and in ``stop_failure``.
+
+On ``socketcan`` a received frame's timestamp is the kernel's receive time, and the
+telemetry's age counts from it (``frame_timestamps``), so a reply that waited in a queue is
+as old as it is; the virtual bus stamps frames when sent, so there the age counts from when
+the listener parsed it.
 """
 
 from __future__ import annotations
@@ -45,6 +56,8 @@ from exoadapt.control.protocol import (
 
 log = logging.getLogger(__name__)
 
+RETRY_PAUSE_S = 0.001  # between two tries of a stop frame
+
 
 @dataclass(frozen=True)
 class Telemetry:
@@ -60,6 +73,15 @@ class ListenerHealth:
     replies: int
     malformed: int
     last_error: str  # "" while none
+
+
+@dataclass(frozen=True)
+class StopOutcome:
+    """What a stop sent: ``sent`` when the exit frame went out; ``failures`` names every
+    frame that did not, after its retries."""
+
+    sent: bool
+    failures: tuple[str, ...] = ()
 
 
 def to_message(frame: Frame, timestamp: float | None = None) -> can.Message:
@@ -98,7 +120,7 @@ class _ReplyListener(can.Listener):
             self._driver._note_error(f"{kind} frame 0x{msg.arbitration_id:X} dropped")
             return
         try:
-            self._driver._on_frame(to_frame(msg))
+            self._driver._on_frame(to_frame(msg), msg.timestamp)
         except Exception as error:  # raising here would end the receive thread
             self._driver._note_error(f"{type(error).__name__}: {error}")
 
@@ -117,19 +139,24 @@ class MotorDriver:
         clock: Callable[[], float] = time.monotonic,
         threaded: bool = True,
         stamp: Callable[[], float] = time.time,
+        frame_timestamps: bool = False,
     ) -> None:
         """``threaded``: a Notifier receives in its own thread (real time); False: nothing
         is received until ``poll()`` (a lockstep simulation, where the caller's thread
         alone moves time). ``stamp``: the timestamp of a frame sent (the epoch time; a
-        lockstep simulation's own time, so its traffic log is in simulated time)."""
+        lockstep simulation's own time, so its traffic log is in simulated time).
+        ``frame_timestamps``: a received frame's timestamp is its receive time on the
+        ``stamp`` clock (socketcan's kernel stamps), and its telemetry is that old."""
         self.bus = bus
         self.device = device
         bus.set_filters([reply_filter(device)])
         self.clock = clock
         self.stamp = stamp
+        self.frame_timestamps = frame_timestamps
         self._traffic_log = traffic_log
         self._lock = threading.Lock()
         self._send_lock = threading.Lock()
+        self._stop_lock = threading.Lock()  # one stop at a time (the loop's, the watchdog's)
         self._telemetry: Telemetry | None = None
         self._replies = 0
         self._malformed = 0
@@ -140,9 +167,10 @@ class MotorDriver:
             self._listeners.append(traffic_log)
         self._notifier = can.Notifier(bus, self._listeners, timeout=0.01) if threaded else None
         self.stopped_at: float | None = None  # when stop_motor sent its exit frame
+        self.stop_failure = ""  # why the last stop could not send its exit frame
 
     # --- Receiving --------------------------------------------------------------------
-    def _on_frame(self, frame: Frame) -> None:
+    def _on_frame(self, frame: Frame, timestamp: float | None = None) -> None:
         try:
             reply = parse_reply(frame, self.device)
         except MalformedFrame as error:
@@ -151,6 +179,8 @@ class MotorDriver:
             )
             return
         now = self.clock()
+        if self.frame_timestamps and timestamp:  # how long it waited before it was parsed
+            now -= max(0.0, self.stamp() - timestamp)
         with self._lock:
             self._replies += 1
             self._telemetry = Telemetry(reply, now, self._replies)
@@ -194,11 +224,31 @@ class MotorDriver:
 
     # --- Sending ----------------------------------------------------------------------
     def send(self, frame: Frame) -> None:
+        """Send ``frame`` within ``stop.send_timeout_s``; raises what the bus raises."""
         message = to_message(frame, self.stamp())
         with self._send_lock:
-            self.bus.send(message)
+            self.bus.send(message, timeout=self.device.stop.send_timeout_s)
             if self._traffic_log is not None:
                 self._traffic_log.log_sent(message)
+
+    def send_retried(self, frame: Frame, what: str) -> str | None:
+        """Send ``frame``, trying again for ``stop.retry_s`` while the bus refuses it; None
+        when it went out, else why not (also logged as an error)."""
+        retry_s = self.device.stop.retry_s
+        deadline = time.monotonic() + retry_s
+        tries = 0
+        while True:
+            tries += 1
+            try:
+                self.send(frame)
+                return None
+            except Exception as error:  # can.CanError, OSError: whatever the bus raises
+                last = f"{type(error).__name__}: {error}"
+            if time.monotonic() >= deadline:
+                failure = f"{what} not sent in {tries} tries over {retry_s:g} s ({last})"
+                log.error("stop: %s", failure)
+                return failure
+            time.sleep(RETRY_PAUSE_S)
 
     def enter(self) -> None:
         self.send(enter_frame(self.device))
@@ -214,18 +264,26 @@ class MotorDriver:
     def command(self, command: MITCommand) -> None:
         self.send(command_frame(command, self.device))
 
-    def stop_motor(self) -> None:
-        """The clean stop: zero command, then exit motor mode; safe to call again."""
-        try:
-            self.command(MITCommand.zero())
-        except Exception as error:  # the exit frame must still be tried
-            log.error("clean stop: the zero command failed: %s", error)
-        try:
-            self.exit()
-        finally:
+    def stop_motor(self) -> StopOutcome:
+        """The clean stop: zero command, then exit motor mode, each retried; safe to call
+        again (it sends both again). ``stopped_at`` is set when the exit frame went out."""
+        with self._stop_lock:
+            zero_command = command_frame(MITCommand.zero(), self.device)
+            zero = self.send_retried(zero_command, "the zero command")
+            exit_failure = self.send_retried(exit_frame(self.device), "the exit frame")
+            failures = tuple(failure for failure in (zero, exit_failure) if failure is not None)
+            sent = exit_failure is None
             with self._lock:
-                if self.stopped_at is None:
+                if sent and self.stopped_at is None:
                     self.stopped_at = self.clock()
+                if exit_failure is not None:
+                    self.stop_failure = exit_failure
+                    log.critical(
+                        "THE MOTOR MAY STILL BE IN MOTOR MODE: %s; cut its power with the "
+                        "hardware e-stop",
+                        self.stop_failure,
+                    )
+            return StopOutcome(sent, failures)
 
     def close(self) -> None:
         """Stop the receive thread (the bus stays the caller's)."""

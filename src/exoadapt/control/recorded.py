@@ -269,15 +269,24 @@ def _malformed(path: Path, index: int, frame: Frame, why: str) -> InputError:
 
 
 def tracking_error_rad(session: RecordedSession) -> float:
+    """``replies_tracking_error_rad`` of the session's replies."""
+    return replies_tracking_error_rad(session.replies)
+
+
+def replies_tracking_error_rad(replies: pd.DataFrame) -> float:
     """The RMS of ``command_position - q`` over the replies while the motor was enabled
-    and held to its command (``command_kp > 0``): how far the motor was from the reference
-    it was asked to track. Each reply is set against the latest command before it, so the
+    and held to its command at the session's full stiffness (``command_kp`` at the largest
+    kp commanded, within 0.1 %): how far the motor was from the reference it was asked to
+    track, the start ramp's and the damped stop's cycles left out as the telemetry's
+    ``run`` rows leave them. Each reply is set against the latest command before it, so the
     lag between a command and its reply is part of the error. Rows with a NaN are left
     out; NaN when no reply qualifies."""
-    replies = session.replies
     error = (replies["command_position"] - replies["q"]).to_numpy(float)
-    kept = replies["enabled"].to_numpy(bool) & (replies["command_kp"].to_numpy(float) > 0)
-    kept &= np.isfinite(error)
+    kp = replies["command_kp"].to_numpy(float)
+    enabled = replies["enabled"].to_numpy(bool)
+    commanded = enabled & np.isfinite(kp)
+    full_kp = float(kp[commanded].max()) if commanded.any() else 0.0
+    kept = commanded & (kp > 0) & (kp >= 0.999 * full_kp) & np.isfinite(error)
     if not kept.any():
         return math.nan
     return float(np.sqrt(np.mean(error[kept] ** 2)))

@@ -12,9 +12,16 @@ On the emulator, ``--timing lockstep`` runs the session in the emulator's simula
 
 Writes into ``--out`` as it goes: ``telemetry/`` (Parquet parts, one row per control
 cycle, ``exoadapt.control.telemetry``), ``can.log`` (every frame, candump format), and at
-the end ``summary.json`` (why it stopped, cycles, timing). A session cut by a crash or
-SIGKILL keeps its telemetry and traffic up to a quarter second before, and has no summary.
-The e-stop is SIGINT or SIGTERM: the motor goes limp (zero command, then exit) at once.
+the end ``summary.json`` (why it stopped, cycles, timing, whether the stop went out). A session
+cut by a crash or SIGKILL keeps its telemetry and traffic up to a quarter second before,
+and has no summary. The e-stop is SIGINT or SIGTERM: the damped stop, then limp
+(``exoadapt.control.session``). ``--thermal-state`` (default ``rig/thermal`` on a real bus)
+keeps the motor's thermal budget from one session to the next
+(``exoadapt.control.thermal``).
+
+Exit status: 0 the session ran (whatever stopped it: see the summary), 2 it was refused
+(bad input, a setting past a cap), 3 its stop could not send the exit frame: the motor may
+still be in motor mode, and only the hardware e-stop removes its power.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import contextlib
 import dataclasses
 import logging
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,6 +64,7 @@ from exoadapt.control.session import (
     SessionResult,
 )
 from exoadapt.control.telemetry import CanTrafficLog, TelemetryWriter
+from exoadapt.control.thermal import close_budget, open_budget, state_path
 from exoadapt.errors import InputError
 from exoadapt.io import atomic_write_json
 from exoadapt.retarget.contract import read_elbow_table
@@ -68,6 +77,9 @@ ARMS = ("right", "left")
 BASELINES = {"zero_order_hold": HoldPredictor, "constant_velocity": ConstantVelocityPredictor}
 BASELINE_RATE_HZ = 100.0
 TIMINGS = ("real", "lockstep")
+RIG_THERMAL_STATE = Path("rig/thermal")  # a real bus's default --thermal-state
+EXIT_REFUSED = 2
+EXIT_STOP_FAILED = 3
 
 
 @dataclass(frozen=True)
@@ -122,6 +134,9 @@ class SessionRequest:
     # Or a reference without learning: "zero_order_hold" or "constant_velocity" (the
     # ablations), forecasting horizon_steps predictor periods ahead
     baseline: str | None = None
+    # The folder of the motors' thermal states (exoadapt.control.thermal), carried from
+    # session to session; None: the motor is taken as cold (the twin)
+    thermal_state: Path | None = None
 
     def __post_init__(self) -> None:
         if self.interface not in INTERFACES:
@@ -197,6 +212,8 @@ def _summary(result: SessionResult, request: SessionRequest, extra: dict[str, An
         "period_p99_ms": percentile(periods, 99),
         "compute_p99_ms": percentile(computes, 99),
         "missed_deadlines": result.missed_deadlines,
+        "stopped_cleanly": result.stopped_cleanly,
+        "stop_failure": result.stop_failure,
         "settings": {k: str(v) for k, v in dataclasses.asdict(request).items()},
         **extra,
     }
@@ -211,6 +228,7 @@ def run_session(
     on_time: Callable[[float], None] | None = None,
     load: LoadModel | None = None,
     emulator_factory: Callable[[Device, str], MotorEmulator] | None = None,
+    bus_factory: Callable[[SessionRequest], can.BusABC] | None = None,
 ) -> dict:
     """Run ``request``; the summary (also written to ``summary.json``). ``emulator_setup``
     (virtual only) is called with the emulator once it runs, e.g. to inject a fault or to
@@ -218,7 +236,8 @@ def run_session(
     request's reference (tests, other predictors); ``load`` the controller's nominal
     gravity model (a subject's); ``on_time`` (lockstep only) sees the simulated time after
     every wait; ``emulator_factory`` (virtual only) builds the emulator on the session's
-    channel instead of the default one (the twin's plant, friction and gear)."""
+    channel instead of the default one (the twin's plant, friction and gear);
+    ``bus_factory`` opens the session's bus instead of ``can.Bus`` (fault injection)."""
     device = device or read_device(request.device_file, request.firmware)
     device = device.at_rate(request.rate_hz)
     if request.reply_timeout_s is not None:
@@ -231,11 +250,19 @@ def run_session(
     paths = SessionPaths(request.out)
     if paths.summary.exists() or paths.telemetry.exists() or paths.can_log.exists():
         raise FileExistsError(f"{paths.folder}: already holds a session")
+    budget = None
+    if request.thermal_state is not None:  # read (and checked) before anything is written
+        thermal = state_path(request.thermal_state, request.channel, device.motor_id)
+        motor = f"{request.channel}/{device.motor_id}"
+        budget = open_budget(thermal, motor, device.limits, time.time(), request.duration_s)
     paths.folder.mkdir(parents=True, exist_ok=True)
     estop = estop or EStop()
     # Closed in reverse order on any way out: the driver's receive thread, the writers, the
-    # bus, the emulator.
+    # bus, the emulator, and last the thermal state (the next session starts from where
+    # this one left the winding).
     with contextlib.ExitStack() as resources:
+        if budget is not None:
+            resources.callback(lambda: close_budget(thermal, motor, budget, time.time()))
         emulator: MotorEmulator | None = None
         if request.interface == "virtual":
             if emulator_factory is None:
@@ -253,7 +280,10 @@ def run_session(
         # On the virtual bus every sender stamps its own frames (the emulator its replies):
         # in lockstep the traffic log is then in simulated time, as the telemetry.
         extra = {"preserve_timestamps": True} if request.interface == "virtual" else {}
-        bus = can.Bus(interface=request.interface, channel=request.channel, **extra)
+        if bus_factory is not None:
+            bus = bus_factory(request)
+        else:
+            bus = can.Bus(interface=request.interface, channel=request.channel, **extra)
         resources.callback(bus.shutdown)
         traffic = CanTrafficLog(paths.can_log, channel=request.channel)
         resources.callback(traffic.close)
@@ -270,6 +300,8 @@ def run_session(
             clock=pacer.now,
             threaded=pacer.real_time,
             stamp=pacer.stamp,
+            # socketcan stamps a frame in the kernel as it arrives
+            frame_timestamps=request.interface == "socketcan",
         )
         resources.callback(driver.close)
         if isinstance(pacer, Lockstep):
@@ -292,6 +324,7 @@ def run_session(
             writer.append,
             monitor=SafetyMonitor(device, estop=estop),
             pacer=pacer,
+            budget=budget,
         )
         result = loop.run()
     summary = _summary(result, request, {"listener": dataclasses.asdict(driver.health())})
@@ -353,6 +386,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="lockstep: the emulator's simulated time (virtual only; deterministic)",
     )
     parser.add_argument(
+        "--thermal-state",
+        type=Path,
+        default=None,
+        help=f"folder of the motors' thermal states (default on socketcan: {RIG_THERMAL_STATE})",
+    )
+    parser.add_argument(
         "--reply-timeout",
         type=float,
         default=None,
@@ -386,11 +425,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             unpowered=args.unpowered,
             horizon_steps=args.horizon_steps,
             reference=args.reference,
+            thermal_state=args.thermal_state
+            or (RIG_THERMAL_STATE if args.interface == "socketcan" else None),
         )
         summary = run_session(request)
     except (InputError, ValueError) as error:
         log.error("%s", error)
-        return 2
+        return EXIT_REFUSED
     log.info(
         "session %s/%s: %s after %d cycles (%.2f s); period p99 %s ms",
         request.subject,
@@ -400,6 +441,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         summary["stop_time_s"],
         summary["period_p99_ms"],
     )
+    if not summary["stopped_cleanly"]:
+        log.critical("the stop failed: %s", summary["stop_failure"])
+        return EXIT_STOP_FAILED
     return 0
 
 

@@ -10,8 +10,9 @@
 - ``Watchdog`` and ``EStop``: the two pieces with threads and signals, kept small, for the
   driver to send its stop sequence when the loop stalls or the operator stops it.
 
-A stop is decided here and carried out by the driver (zero command, then exit); nothing here
-does I/O on the bus.
+A stop is decided here and carried out by the loop and the driver (a damped stop, except
+for the reasons in ``LIMP_AT_ONCE``; then the zero command and the exit frame); nothing
+here does I/O on the bus.
 """
 
 from __future__ import annotations
@@ -207,6 +208,26 @@ class StopReason(StrEnum):
     PREDICTOR_FAILURE = "predictor_failure"
     WATCHDOG = "watchdog"
     LOOP_FAILURE = "loop_failure"  # the control loop raised
+    SEND_FAILURE = "send_failure"  # a command could not be sent (a full queue, a bus-off)
+    START_MISMATCH = "start_mismatch"  # the first reference too far from the arm: refused
+    IMPLAUSIBLE_TEMPERATURE = "implausible_temperature"  # at start: refused
+
+
+# Stops after which the motor goes limp at once, without the damped stop: the drive itself
+# (its current, its encoder, its temperature) or the bus is suspect; the loop has stalled or
+# failed; or a refused start, before which no torque was applied.
+LIMP_AT_ONCE = frozenset(
+    {
+        StopReason.START_MISMATCH,
+        StopReason.IMPLAUSIBLE_TEMPERATURE,
+        StopReason.MOTOR_ERROR,
+        StopReason.OVER_TEMPERATURE,
+        StopReason.NON_FINITE_TELEMETRY,
+        StopReason.WATCHDOG,
+        StopReason.LOOP_FAILURE,
+        StopReason.SEND_FAILURE,
+    }
+)
 
 
 @dataclass(frozen=True)

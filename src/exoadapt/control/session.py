@@ -11,10 +11,22 @@ sample the reference now (interpolated); build the command (``control_command``)
 (``SafetyMonitor``); send it or stop; append the cycle's row; kick the watchdog; wait for
 the next deadline. The waiting is a ``Pacer``'s: ``RealTime`` sleeps on the monotonic
 clock, ``Lockstep`` advances the emulator's simulated time instead (the twin: the same
-loop, deterministic and faster than real time). A stop (a fault, the e-stop, the end of
-the session, an exception) is always the clean stop: a zero command, then the motor's
-exit frame, in the cycle it is decided; the watchdog (real time only) sends the same from
-its own thread when the loop itself stalls.
+loop, deterministic and faster than real time).
+
+The start is guarded (the device file's ``start``): no torque before the first reply; a
+motor whose temperature then lies outside the plausible idle range, or a first reference
+farther than ``max_mismatch_rad`` from the measured angle, is refused; the torque limit and
+both gains ramp from zero over ``ramp_s`` (rows ``ramp``); the commanded reference never
+moves faster than ``reference_rate_rad_s``. Entering motor mode and the first reply's wait
+are inside the loop's ``try``/``finally``, so a failure there stops the motor too.
+
+A stop (a fault, the e-stop, the end of the session, an exception) begins in the cycle it
+is decided: a damped stop (kp 0, kd ``stop.damping_kd``) held for ``stop.damped_s``, its
+cycles recorded as ``damping`` rows, then the clean stop (a zero command and the exit
+frame, each retried); limp at once for the reasons in ``safety.LIMP_AT_ONCE`` and when a
+damped command cannot be sent. The watchdog (real time only) sends the clean stop from its
+own thread when the loop itself stalls. A stop whose exit frame never went out is in the
+result (``stopped_cleanly`` False, ``stop_failure``), never silent.
 The telemetry writer and the traffic log publish at least every quarter second, so a crash
 or SIGKILL keeps what was recorded up to then.
 """
@@ -28,6 +40,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
+import can
 import numpy as np
 
 from exoadapt.control.controller import (
@@ -46,10 +59,11 @@ from exoadapt.control.controller import (
     step_predictor,
 )
 from exoadapt.control.device import Device
-from exoadapt.control.driver import MotorDriver
+from exoadapt.control.driver import MotorDriver, StopOutcome
 from exoadapt.control.emulator import SIMULATED_EPOCH_S, MotorEmulator
 from exoadapt.control.protocol import MITCommand
 from exoadapt.control.safety import (
+    LIMP_AT_ONCE,
     NonFiniteInput,
     SafetyMonitor,
     StopReason,
@@ -62,6 +76,10 @@ from exoadapt.control.safety import (
 log = logging.getLogger(__name__)
 
 END_OF_SESSION = "end_of_session"
+RAMP = "ramp"  # a row of the start ramp (torque limit and gains below their full values)
+DAMPING = "damping"  # a row of the damped stop
+REFERENCE_RATE_LIMITED = "reference_rate_limited"  # a code in a row's ``limited``
+SEND_ERRORS = (can.CanError, OSError)  # what a bus raises for a frame it cannot send
 
 
 class Pacer(Protocol):
@@ -238,7 +256,7 @@ class CycleRow:
     command_kd: float
     command_torque: float  # the feed-forward, N m (gravity compensation)
     torque_commanded: float  # what the drive applies at the measured state, N m
-    torque_allowed: float  # the thermal budget's bound, N m
+    torque_allowed: float  # the bound in force, N m: the thermal budget's, times the start ramp
     limited: str  # the clamps limit_command made, ";"-joined ("" when none)
     compute_s: float  # from the cycle's start to the command on the bus
     status: str  # "run", or the stop reason
@@ -252,6 +270,8 @@ class SessionResult:
     missed_deadlines: int
     periods_s: tuple[float, ...] = ()
     compute_s: tuple[float, ...] = ()
+    stopped_cleanly: bool = True  # the exit frame went out
+    stop_failure: str = ""  # why it did not ("" when it did)
 
 
 class ControlLoop:
@@ -266,7 +286,10 @@ class ControlLoop:
         record: Callable[[CycleRow], None],
         monitor: SafetyMonitor | None = None,
         pacer: Pacer | None = None,
+        budget: ThermalBudget | None = None,
     ) -> None:
+        """``budget``: the motor's thermal budget as the session starts (a state carried
+        from the sessions before, ``exoadapt.control.thermal``); None: a cold motor."""
         self.driver = driver
         self.device = device
         self.settings = settings
@@ -276,7 +299,7 @@ class ControlLoop:
         self.clock = self.pacer.now
         if predictor is None and not settings.unpowered:
             raise ValueError("an assisted session needs a predictor")
-        self.budget = ThermalBudget(device.limits)
+        self.budget = budget or ThermalBudget(device.limits)
         self.predictor = predictor or _Unpowered()
         self.reference = Reference.for_rate(
             self.predictor.rate_hz, getattr(self.predictor, "horizon_s", None)
@@ -285,6 +308,9 @@ class ControlLoop:
         kept_s = max(settings.history_s, self.predictor.history_s)
         keep = max(2, math.ceil(kept_s * settings.rate_hz) + 2)
         self._history = MeasuredHistory(keep)
+        self._first_reply_at: float | None = None  # the start ramp's origin
+        self._start_checked = False  # the first reference was within reach of the arm
+        self._commanded: tuple[float, float] | None = None  # (time, reference) last sent
         # In simulated time the loop cannot stall: no watchdog.
         self.watchdog = (
             Watchdog(device.limits.watchdog_s, self._watchdog_fired)
@@ -302,42 +328,54 @@ class ControlLoop:
         predictor_period = 1.0 / self.predictor.rate_hz
         start = self.clock()
         self.monitor.start(start)
-        self.driver.enter()
-        # A zero command asks for the first reply; no torque until the loop decides one.
-        self.driver.command(MITCommand.zero())
-        self.pacer.await_reply(self.driver, settings.startup_timeout_s)
-        if self.watchdog is not None:
-            self.watchdog.start()
         cycle, missed = 0, 0
         periods: list[float] = []
         computes: list[float] = []
-        next_deadline = self.clock()
-        next_prediction = next_deadline
-        last_start: float | None = None
         verdict: Verdict | None = None
         try:
-            while True:
+            try:
+                self.driver.enter()
+                # A zero command asks for the first reply; no torque until the loop decides one.
+                self.driver.command(MITCommand.zero())
+            except SEND_ERRORS as error:
+                verdict = self.monitor.trip(
+                    self.clock(), StopReason.SEND_FAILURE, f"motor mode not entered: {error}"
+                )
+            else:
+                self.pacer.await_reply(self.driver, settings.startup_timeout_s)
+            if self.watchdog is not None:
+                self.watchdog.start()
+            next_deadline = self.clock()
+            next_prediction = next_deadline
+            last_start: float | None = None
+            while verdict is None:
                 now = self.clock()
                 if last_start is not None:
                     periods.append(now - last_start)
                 last_start = now
                 computing = time.perf_counter()  # real seconds, also in simulated time
-                verdict, row, command = self._cycle(cycle, now, start, next_prediction)
+                cycle_verdict, row, command = self._cycle(cycle, now, start, next_prediction)
                 if now >= next_prediction:
                     next_prediction += predictor_period * max(
                         1, math.floor((now - next_prediction) / predictor_period) + 1
                     )
-                if verdict.stop:
-                    self.driver.stop_motor()
+                if cycle_verdict.stop:
+                    verdict = cycle_verdict
                     self.record(row)
                     break
                 if now - start >= settings.duration_s:
-                    self.driver.stop_motor()
                     verdict = Verdict(None, END_OF_SESSION, now)
                     self.record(replace(row, status=END_OF_SESSION))
                     break
                 assert command is not None
-                self.driver.command(command)
+                try:
+                    self.driver.command(command)
+                except SEND_ERRORS as error:
+                    verdict = self.monitor.trip(
+                        now, StopReason.SEND_FAILURE, f"the command could not be sent: {error}"
+                    )
+                    self.record(replace(row, status=str(verdict.reason)))
+                    break
                 compute = time.perf_counter() - computing
                 computes.append(compute)
                 self.record(replace(row, compute_s=compute))
@@ -351,6 +389,7 @@ class ControlLoop:
                     if left < -period:  # far behind: do not try to catch up in a burst
                         next_deadline = self.clock()
                 self.pacer.wait_until(next_deadline)
+            self._stop(verdict, cycle + 1, start)
         except BaseException as error:
             self.driver.stop_motor()
             self.monitor.trip(self.clock(), StopReason.LOOP_FAILURE, f"the loop raised {error!r}")
@@ -369,6 +408,68 @@ class ControlLoop:
             missed_deadlines=missed,
             periods_s=tuple(periods),
             compute_s=tuple(computes),
+            stopped_cleanly=self.driver.stopped_at is not None,
+            stop_failure="" if self.driver.stopped_at is not None else self.driver.stop_failure,
+        )
+
+    def _stop(self, verdict: Verdict, cycle: int, start: float) -> StopOutcome:
+        """The stop decided by ``verdict``: damped for ``stop.damped_s`` (its cycles
+        recorded as ``damping`` rows), then the clean stop; limp at once where damping
+        could not help (``LIMP_AT_ONCE``, an unpowered session, a damped command that
+        cannot be sent)."""
+        stop = self.device.stop
+        damp = (
+            stop.damped_s > 0
+            and stop.damping_kd > 0
+            and not self.settings.unpowered
+            and verdict.reason not in LIMP_AT_ONCE
+        )
+        if damp:
+            damped = MITCommand(position=0.0, velocity=0.0, kp=0.0, kd=stop.damping_kd, torque=0.0)
+            period = 1.0 / self.settings.rate_hz
+            began = deadline = self.clock()
+            while self.driver.stopped_at is None:  # the watchdog may have stopped it already
+                try:
+                    self.driver.command(damped)
+                except SEND_ERRORS as error:
+                    log.error("damped stop: %s; the motor goes limp", error)
+                    break
+                if self.watchdog is not None:
+                    self.watchdog.kick()
+                deadline += period
+                self.pacer.wait_until(deadline)
+                self.record(self._damping_row(cycle, self.clock(), start, damped))
+                cycle += 1
+                if self.clock() - began >= stop.damped_s - 1e-9:
+                    break
+        return self.driver.stop_motor()
+
+    def _damping_row(self, cycle: int, now: float, start: float, damped: MITCommand) -> CycleRow:
+        telemetry = self.driver.latest()
+        reply = telemetry.reply if telemetry else None
+        torque = commanded_torque(damped, 0.0, reply.velocity) if reply else math.nan
+        return CycleRow(
+            cycle=cycle,
+            t=now - start,
+            wall_time=self.pacer.stamp(),
+            q=reply.position if reply else math.nan,
+            dq=reply.velocity if reply else math.nan,
+            torque_measured=reply.torque if reply else math.nan,
+            temperature_c=reply.temperature_c if reply else math.nan,
+            error_code=reply.error_code if reply else -1,
+            telemetry_age_s=now - telemetry.received_at if telemetry else math.nan,
+            q_reference=math.nan,
+            forecast=math.nan,
+            forecast_target_t=math.nan,
+            command_position=damped.position,
+            command_kp=damped.kp,
+            command_kd=damped.kd,
+            command_torque=damped.torque,
+            torque_commanded=torque,
+            torque_allowed=math.nan,
+            limited="",
+            compute_s=math.nan,
+            status=DAMPING,
         )
 
     def _cycle(
@@ -407,11 +508,18 @@ class ControlLoop:
                 )
             except PredictorFailure as error:
                 self.monitor.report_predictor_failure(now, str(error))
+        predicted = True
         try:
             q_reference = self.reference.sample(now)
         except NoReference:
-            q_reference = q  # before the first prediction: hold where the arm is
-        allowed = self.budget.allowed()
+            q_reference, predicted = q, False  # before the first prediction: hold the arm
+        if reply is not None and self._first_reply_at is None:
+            self._first_reply_at = now
+            self._check_idle_temperature(now, reply)
+        if reply is not None and predicted and not self._start_checked:
+            self._check_start(now, q, q_reference)
+        ramp = self._ramp(now)
+        allowed = self.budget.allowed() * ramp  # the bound in force, the start ramp's too
         command: MITCommand | None = None
         limited: list[str] = []
         torque = math.nan
@@ -419,11 +527,16 @@ class ControlLoop:
             command, torque, q_reference = MITCommand.zero(), 0.0, math.nan
         elif reply is not None:
             try:
-                wanted = control_command(
-                    q, dq, q_reference, self.settings.gains, self.settings.load
-                )
+                q_reference, rate_limited = self._rate_limited(now, q_reference, q)
+                gains = self.settings.gains
+                if ramp < 1.0:
+                    gains = PDGains(gains.kp * ramp, gains.kd * ramp)
+                wanted = control_command(q, dq, q_reference, gains, self.settings.load)
                 command, limited = limit_command(wanted, q, dq, self.device.limits, allowed)
+                if rate_limited:
+                    limited.insert(0, rate_limited)
                 torque = commanded_torque(command, q, dq)
+                self._commanded = (now, q_reference)
             except (NonFiniteInput, ValueError) as error:
                 self.monitor.trip(now, StopReason.NON_FINITE_COMMAND, str(error))
                 command = None
@@ -434,7 +547,11 @@ class ControlLoop:
             command = MITCommand.zero()
             torque = 0.0
         if verdict.ok:
-            self.budget.add(torque, 1.0 / self.settings.rate_hz)
+            # The winding heats with the torque the drive delivers: its measurement where
+            # the reply carries one, else what was commanded.
+            measured = reply.torque if reply is not None else math.nan
+            heating = measured if math.isfinite(measured) else torque
+            self.budget.add(heating, 1.0 / self.settings.rate_hz)
         sent = command or MITCommand.zero()
         row = CycleRow(
             cycle=cycle,
@@ -457,6 +574,57 @@ class ControlLoop:
             torque_allowed=allowed,
             limited=";".join(limited),
             compute_s=math.nan,
-            status="run" if verdict.ok else str(verdict.reason),
+            status=(RAMP if ramp < 1.0 else "run") if verdict.ok else str(verdict.reason),
         )
         return verdict, row, command
+
+    # --- The guarded start ------------------------------------------------------------
+    def _ramp(self, now: float) -> float:
+        """The start ramp's fraction of the full torque limit and gains at ``now``: 0
+        before the first reply, then linear to 1 over ``start.ramp_s``."""
+        if self._first_reply_at is None:
+            return 0.0
+        ramp_s = self.device.start.ramp_s
+        if ramp_s <= 0:
+            return 1.0
+        return min(1.0, max(0.0, (now - self._first_reply_at) / ramp_s))
+
+    def _check_idle_temperature(self, now: float, reply) -> None:
+        idle = self.device.start.idle_temperature_c
+        if math.isfinite(reply.temperature_c) and not (
+            idle.low <= reply.temperature_c <= idle.high
+        ):
+            self.monitor.trip(
+                now,
+                StopReason.IMPLAUSIBLE_TEMPERATURE,
+                f"the motor reads {reply.temperature_c:.1f} degC at start, outside the "
+                f"plausible idle range [{idle.low:g}, {idle.high:g}] degC: a motor still hot, "
+                f"or a wrong temperature_offset_c ({self.device.temperature_offset_c:g}) "
+                "for this unit in the device file",
+            )
+
+    def _check_start(self, now: float, q: float, q_reference: float) -> None:
+        """The first reference against the measured angle: too far is refused."""
+        self._start_checked = True
+        bound = self.device.start.max_mismatch_rad
+        if math.isfinite(q) and math.isfinite(q_reference) and abs(q_reference - q) > bound:
+            self.monitor.trip(
+                now,
+                StopReason.START_MISMATCH,
+                f"refused to start: the first reference {q_reference:.3f} rad is "
+                f"{abs(q_reference - q):.3f} rad from the arm at {q:.3f} rad "
+                f"(start.max_mismatch_rad {bound:g})",
+            )
+
+    def _rate_limited(self, now: float, q_reference: float, q: float) -> tuple[float, str]:
+        """``q_reference`` moved from the last commanded one by at most
+        ``start.reference_rate_rad_s`` times the time since; the first starts at ``q``.
+        With why, when it had to be moved ("" otherwise)."""
+        if not math.isfinite(q_reference):
+            return q_reference, ""  # the limiter refuses it, naming it
+        last_t, last = self._commanded or (now, q)
+        step = self.device.start.reference_rate_rad_s * max(0.0, now - last_t)
+        moved = min(max(q_reference, last - step), last + step)
+        if moved == q_reference:
+            return q_reference, ""
+        return moved, f"{REFERENCE_RATE_LIMITED}: {q_reference:.4g} -> {moved:.4g} rad"

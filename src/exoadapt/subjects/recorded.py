@@ -110,15 +110,6 @@ def recorded_demonstration(replies: dict[str, pd.DataFrame], rate_hz: float) -> 
     )
 
 
-def recorded_tracking_error_rad(replies: pd.DataFrame) -> float:
-    """RMS of commanded minus measured position while the motor was enabled and tracking
-    (kp > 0); NaN when it never was."""
-    tracking = replies[replies["enabled"] & (replies["command_kp"] > 0)]
-    error = (tracking["command_position"] - tracking["q"]).to_numpy(float)
-    error = error[np.isfinite(error)]
-    return float(np.sqrt(np.mean(error**2))) if error.size else float("nan")
-
-
 def unit_recordings(folder: Path | None, arms: tuple[str, ...], labels: list[str]) -> list[str]:
     """The recording files a rule needs for ``labels`` of a recorded unit (none when the
     unit is not recorded). A session with no file is listed under its ``.log`` name, so

@@ -24,10 +24,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from exoadapt.control.recorded import replies_tracking_error_rad
 from exoadapt.control.runner import SessionPaths
 from exoadapt.control.telemetry import read_telemetry
 from exoadapt.subjects.protocol import SessionProtocol, StudyUnit
-from exoadapt.subjects.recorded import RECORDED_TABLE, recorded_tracking_error_rad
+from exoadapt.subjects.recorded import RECORDED_TABLE
 from exoadapt.subjects.sessions import HUMAN_FILE, read_json
 from exoadapt.twin.wearer import Effort
 
@@ -75,7 +76,7 @@ def trial_metrics(folder: Path, label: str, scored: bool) -> dict:
     recorded = folder / RECORDED_TABLE
     forecast = float("nan")
     if recorded.is_file():
-        error = recorded_tracking_error_rad(pd.read_parquet(recorded))
+        error = replies_tracking_error_rad(pd.read_parquet(recorded))
     else:
         telemetry = read_telemetry(SessionPaths(folder).telemetry)
         error = tracking_error_rad(telemetry)
