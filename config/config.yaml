@@ -191,6 +191,13 @@ hardware:
   device_file: hardware/ak60_6.yaml
   recorded: sessions            # the folder of real recordings (absent: none)
   emg_channel: BRD              # the brachioradialis channel's label in recorded sEMG files
+  # A rig's sessions are recorded first into this append-only folder, outside results/
+  # ({subject}/{task}/{arm}/{session}/, and the motors' thermal states in thermal/), then
+  # copied into results/: a failed job never deletes a recorded trial, and its rerun runs
+  # only the sessions missing there (exoadapt.subjects.sessions). The twin writes straight
+  # into results/ unless raw_sessions_on_twin (a rehearsal of a session day).
+  raw_sessions: rig
+  raw_sessions_on_twin: false
 
 # The paper's figures and tables (workflow/rules/analysis.smk, results/figures/,
 # results/tables/); the twin's sEMG and metabolic power (exoadapt.subjects.physiology).

@@ -4,6 +4,7 @@ through the runner, the paired baseline and the summary, with a tiny model."""
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -19,6 +20,7 @@ from exoadapt.subjects.adaptation import adapt_to_demonstration, read_policy_fea
 from exoadapt.subjects.protocol import HardwareSetup, SessionProtocol, StudyUnit
 from exoadapt.subjects.sessions import (
     DEMO_TABLE,
+    read_json,
     run_demonstration,
     run_trials,
     run_unassisted,
@@ -159,3 +161,63 @@ def test_the_study_table_has_a_row_per_arm_and_a_mean_per_task():
     assert tasks.loc[0, "rms_tracking_error_rad"] == pytest.approx(0.02)
     assert tasks.loc[0, "rms_tracking_error_rad_max"] == pytest.approx(0.03)
     assert tasks.loc[0, "units"] == 2
+
+
+def test_rig_style_sessions_are_recorded_first_and_a_rerun_runs_only_what_is_missing(
+    catalogue, tmp_path, upstream, monkeypatch
+):
+    """The raw folder (the twin standing in for the rig): an e-stop in the second trial
+    fails the unit once that trial is recorded, the first trial's files untouched; the
+    rerun imports the first, keeps the stopped attempt aside, runs the rest, and the
+    outputs equal an uninterrupted run's."""
+    from exoadapt.control.safety import EStop
+    from exoadapt.subjects import sessions
+
+    model, dataset = upstream
+    unit = unit_of(catalogue, "S01", "ok_gesture")
+    demo = tmp_path / "demo"
+    run_demonstration(unit, demo, PROTOCOL, HardwareSetup(), RATE_HZ, TWIN)
+    models = {"right": tmp_path / "right.pt"}
+    adapt_to_demonstration(
+        model, dataset, demo / DEMO_TABLE, "right", models["right"], tmp_path / "right.npz"
+    )
+    rig = HardwareSetup(raw_sessions=tmp_path / "rig", raw_sessions_on_twin=True)
+    raw = rig.raw_unit("S01", "ok_gesture")
+    assert raw == tmp_path / "rig" / "S01" / "ok_gesture"
+
+    real_run_session = sessions.run_session
+
+    def stopped_in_assisted_1(request, **kwargs):
+        if request.out.name == "assisted_1":
+            estop = EStop()
+            estop.trigger("the operator")
+            return real_run_session(request, estop=estop, **kwargs)
+        return real_run_session(request, **kwargs)
+
+    monkeypatch.setattr(sessions, "run_session", stopped_in_assisted_1)
+    with pytest.raises(RuntimeError, match=r"assisted_1: the session stopped early \(estop"):
+        run_trials(unit, tmp_path / "failed", PROTOCOL, rig, models, dataset, TWIN, raw=raw)
+    first = raw / "right" / "familiarisation_1"
+    recorded = {p: p.stat().st_mtime_ns for p in first.rglob("*") if p.is_file()}
+    assert (first / "summary.json") in recorded and (first / "human.parquet") in recorded
+    assert (raw / "right" / "assisted_1" / "summary.json").is_file()  # the stop, recorded
+    assert not (raw / "right" / "assisted_2").exists()  # nothing ran after it
+
+    monkeypatch.setattr(sessions, "run_session", real_run_session)
+    out = tmp_path / "rerun"
+    outcomes = run_trials(unit, out, PROTOCOL, rig, models, dataset, TWIN, raw=raw)
+    assert [o.imported is not None for o in outcomes["right"]] == [True, False, False]
+    assert {p: p.stat().st_mtime_ns for p in recorded} == recorded  # imported, not run
+    aside = read_json(raw / "right" / "assisted_1.attempt-1" / "summary.json")
+    assert aside["stop_reason"] == "estop"  # the stopped attempt, kept
+
+    straight = tmp_path / "straight"
+    run_trials(unit, straight, PROTOCOL, HardwareSetup(), models, dataset, TWIN)
+    for label in ("familiarisation_1", "assisted_1", "assisted_2"):
+        mine = read_telemetry(out / "right" / label / "telemetry")
+        theirs = read_telemetry(straight / "right" / label / "telemetry")
+        columns = [c for c in mine.columns if c not in ("wall_time", "compute_s")]
+        pd.testing.assert_frame_equal(mine[columns], theirs[columns])
+    assert read_json(out / "right" / "assistance.json") == read_json(
+        straight / "right" / "assistance.json"
+    )

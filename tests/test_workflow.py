@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import filecmp
 import json
+import os
 import shutil
+import signal
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -452,6 +457,73 @@ def test_real_recordings_are_decoded_instead_of_running_the_twin(tmp_path):
             allowed_rules=SUBJECT_RULES,
             quiet=True,
         )
+
+
+def _interrupt_when(ready: Path, rule: str, stop: threading.Event) -> None:
+    """Once ``ready`` exists, SIGINT the process running ``rule``'s script (the operator's
+    Ctrl-C on the rig: the session's e-stop, or the job's end between two sessions)."""
+    while not stop.is_set() and not ready.exists():
+        time.sleep(0.02)
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit() or int(proc.name) == os.getpid():
+            continue
+        try:
+            command = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if f".{rule}.py" in command:  # Snakemake's copy of the rule's script
+            with contextlib.suppress(OSError):
+                os.kill(int(proc.name), signal.SIGINT)
+
+
+def test_a_rig_job_that_fails_keeps_its_recorded_trials_and_the_rerun_runs_the_rest(tmp_path):
+    """Sessions recorded first into the append-only raw folder (the twin standing in for
+    the rig: hardware.raw_sessions_on_twin). The trials job is interrupted during its
+    second trial and fails; Snakemake deletes the failed job's output, not the raw folder:
+    the first trial's files stay as they were. The rerun imports that trial instead of
+    repeating it, keeps the interrupted attempt aside, and runs the rest."""
+    _tiny_upstream(tmp_path)
+    raw = tmp_path / "rig"
+    config = {
+        "study": {"subjects": ["S04"], "tasks": ["ok_gesture"]},
+        "sessions": SHORT_SESSIONS,
+        "hardware": {"raw_sessions": str(raw), "raw_sessions_on_twin": True},
+    }
+    trials = "results/subjects/S04/ok_gesture/trials"
+    arm = raw / "S04" / "ok_gesture" / "right"
+    run(["results/subjects/S04/ok_gesture/adapted"], config=config, workdir=tmp_path,
+        allowed_rules=SUBJECT_RULES)  # fmt: skip
+    assert (arm / "demo" / "summary.json").is_file()  # the demonstration, recorded first
+    stop = threading.Event()
+    interrupter = threading.Thread(
+        target=_interrupt_when, args=(arm / "assisted_1" / "telemetry", "subject_trials", stop)
+    )
+    interrupter.start()
+    try:
+        with pytest.raises(Exception):  # noqa: B017 (Snakemake raises its own error types)
+            run([trials], config=config, workdir=tmp_path, allowed_rules=SUBJECT_RULES)
+    finally:
+        stop.set()
+        interrupter.join()
+    assert not (tmp_path / trials).exists()  # Snakemake removed the failed job's output
+    first = arm / "familiarisation_1"
+    kept = {path: path.stat().st_mtime_ns for path in first.rglob("*") if path.is_file()}
+    assert first / "summary.json" in kept and first / "human.parquet" in kept
+    assert (arm / "assisted_1").is_dir()  # the interrupted attempt, as far as it got
+
+    run([trials], config=config, workdir=tmp_path, allowed_rules=SUBJECT_RULES)
+    assert {path: path.stat().st_mtime_ns for path in kept} == kept  # imported, not rerun
+    out = tmp_path / trials / "right"
+    for label in ("familiarisation_1", "assisted_1", "assisted_2"):
+        summary = json.loads((out / label / "summary.json").read_text())
+        assert summary["stop_reason"] == "end_of_session"
+        assert summary == json.loads((arm / label / "summary.json").read_text())
+    # The interrupted attempt, kept aside (stopped by the e-stop 0.05 s into a 3 s session).
+    assert list(arm.glob("*.attempt-*")) == [arm / "assisted_1.attempt-1"]
+    aside = json.loads((arm / "assisted_1.attempt-1" / "summary.json").read_text())
+    assert aside["stop_reason"] == "estop"
+    log = (tmp_path / "results/logs/subjects/S04/ok_gesture/trials.log").read_text()
+    assert f"familiarisation_1: end_of_session (imported from {first})" in log
 
 
 def test_the_plan_names_a_rule_that_runs_without_a_benchmark(tmp_path):

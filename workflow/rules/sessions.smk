@@ -38,6 +38,13 @@ SESSION_WILDCARDS = {
 DEVICE_FILE = str(HARDWARE.device_file)
 PHYSIOLOGY_TABLE = "results/subjects/physiology.csv"
 RECORDED_ROOT = REPO / config["hardware"]["recorded"]
+# A rig's own sessions (hardware.raw_sessions, one folder per session) and recordings made
+# elsewhere (hardware.recorded, one file per session) are laid out differently.
+if HARDWARE.raw_sessions.resolve() == RECORDED_ROOT.resolve():
+    raise WorkflowError(
+        f"{_config_sources()}: hardware.raw_sessions and hardware.recorded must be different "
+        f"folders, both are {RECORDED_ROOT}"
+    )
 RECORDED = {
     (subject, task): folder
     for subject in STUDY.subject_ids

@@ -570,6 +570,17 @@ properties:
         minLength: 1
         default: BRD
         description: the brachioradialis channel's label in recorded sEMG files (emg/{arm}/)
+      raw_sessions:
+        type: string
+        minLength: 1
+        default: rig
+        description: >-
+          the append-only folder a rig's sessions are recorded into, outside results/
+          ({subject}/{task}/{arm}/{session}/), then imported; and the motors' thermal states
+      raw_sessions_on_twin:
+        type: boolean
+        default: false
+        description: record the twin's sessions there too (a rehearsal of a session day)
   figures:
     type: object
     additionalProperties: false

@@ -21,7 +21,8 @@ def main(smk, log):
             log.info("%s arm: %d replies decoded from the recording", arm, len(table))
         return
     twin = read_twin(smk.input.twin)
-    outcomes = run_demonstration(unit, out, protocol, hardware, smk.params.rate_hz, twin)
+    raw = hardware.raw_unit(unit.person.id, unit.task.id)  # a rig's: recorded there first
+    outcomes = run_demonstration(unit, out, protocol, hardware, smk.params.rate_hz, twin, raw=raw)
     for arm, outcome in outcomes.items():
         log.info(
             "%s arm: %d cycles, %s", arm, outcome.summary["cycles"], outcome.summary["stop_reason"]

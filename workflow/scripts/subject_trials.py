@@ -21,10 +21,16 @@ def main(smk, log):
     models = {arm: Path(smk.input.adapted[0]) / f"{arm}.pt" for arm in unit.arms}
     dataset = Path(smk.input.manifest).parent
     twin = read_twin(smk.input.twin)
-    outcomes = run_trials(unit, Path(smk.output[0]), protocol, hardware, models, dataset, twin)
+    raw = hardware.raw_unit(unit.person.id, unit.task.id)  # a rig's: recorded there first
+    outcomes = run_trials(
+        unit, Path(smk.output[0]), protocol, hardware, models, dataset, twin, raw=raw
+    )
     for arm, trials in outcomes.items():
         for outcome in trials:
-            log.info("%s %s: %s", arm, outcome.folder.name, outcome.summary["stop_reason"])
+            how = f"imported from {outcome.imported}" if outcome.imported else "run"
+            log.info(
+                "%s %s: %s (%s)", arm, outcome.folder.name, outcome.summary["stop_reason"], how
+            )
 
 
 run_rule(snakemake, main)  # noqa: F821 (injected by Snakemake)

@@ -309,6 +309,7 @@ class ControlLoop:
         keep = max(2, math.ceil(kept_s * settings.rate_hz) + 2)
         self._history = MeasuredHistory(keep)
         self._first_reply_at: float | None = None  # the start ramp's origin
+        self._ramped = False  # the start ramp is over
         self._start_checked = False  # the first reference was within reach of the arm
         self._commanded: tuple[float, float] | None = None  # (time, reference) last sent
         # In simulated time the loop cannot stall: no watchdog.
@@ -582,12 +583,16 @@ class ControlLoop:
     def _ramp(self, now: float) -> float:
         """The start ramp's fraction of the full torque limit and gains at ``now``: 0
         before the first reply, then linear to 1 over ``start.ramp_s``."""
+        if self._ramped:
+            return 1.0
         if self._first_reply_at is None:
             return 0.0
         ramp_s = self.device.start.ramp_s
-        if ramp_s <= 0:
+        fraction = 1.0 if ramp_s <= 0 else max(0.0, (now - self._first_reply_at) / ramp_s)
+        if fraction >= 1.0:
+            self._ramped = True  # for good: the ramp is the start's alone
             return 1.0
-        return min(1.0, max(0.0, (now - self._first_reply_at) / ramp_s))
+        return fraction
 
     def _check_idle_temperature(self, now: float, reply) -> None:
         idle = self.device.start.idle_temperature_c

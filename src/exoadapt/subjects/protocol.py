@@ -102,6 +102,11 @@ class HardwareSetup:
     motor_ids: Mapping[str, int] = field(default_factory=lambda: {"right": 1, "left": 2})
     firmware: str | None = None  # None: the device file's
     device_file: Path = DEVICE_FILE
+    # The append-only folder a rig's sessions are recorded into before they are copied
+    # into the rules' outputs (exoadapt.subjects.sessions); on the twin only when
+    # raw_sessions_on_twin.
+    raw_sessions: Path = Path("rig")
+    raw_sessions_on_twin: bool = False
 
     def __post_init__(self) -> None:
         if self.interface not in INTERFACES:
@@ -111,15 +116,38 @@ class HardwareSetup:
     def simulated(self) -> bool:
         return self.interface == "virtual"
 
+    @property
+    def raw_root(self) -> Path | None:
+        """Where this setup's sessions are recorded first, or None (straight into the
+        outputs: the twin, unless asked)."""
+        if self.simulated and not self.raw_sessions_on_twin:
+            return None
+        return self.raw_sessions
+
+    def raw_unit(self, subject: str, task: str) -> Path | None:
+        """The raw folder of one subject's task, or None (see ``raw_root``)."""
+        root = self.raw_root
+        return None if root is None else root / subject / task
+
+    @property
+    def thermal_state(self) -> Path | None:
+        """The motors' thermal states, carried from session to session: on a rig only (on
+        the twin the wall-clock time between sessions would make its results depend on
+        when they ran)."""
+        return None if self.simulated else self.raw_sessions / "thermal"
+
     @classmethod
     def from_config(cls, block: Mapping[str, Any], repo: Path) -> HardwareSetup:
         device_file = Path(block.get("device_file", DEVICE_FILE))
+        raw = Path(block.get("raw_sessions", "rig"))
         return cls(
             interface=block.get("interface", "virtual"),
             channel=block.get("channel", "can0"),
             motor_ids=dict(block.get("motor_ids", {"right": 1, "left": 2})),
             firmware=block.get("firmware"),
             device_file=device_file if device_file.is_absolute() else repo / device_file,
+            raw_sessions=raw if raw.is_absolute() else repo / raw,
+            raw_sessions_on_twin=bool(block.get("raw_sessions_on_twin", False)),
         )
 
     def device(self, arm: str) -> Device:

@@ -12,6 +12,16 @@ nothing is simulated and no human torque is recorded.
 
 Each session folder holds the runner's ``telemetry/``, ``can.log`` and ``summary.json``;
 on the twin also ``human.parquet`` (the wearer's torque and intent per physics step).
+
+On a rig (and on the twin with ``hardware.raw_sessions_on_twin``) a session is recorded
+first into the append-only raw folder (``raw``: ``{arm}/{label}/`` of the unit's folder
+under ``hardware.raw_sessions``) and then copied into the rule's output. Snakemake deletes
+a failed job's outputs, never this folder: a trial recorded before a later one failed
+stays, and the rerun imports it instead of repeating it on the person. A session that
+stops early there (a safety stop, the e-stop) fails the job once it is recorded: the
+operator checks the rig and the wearer before anything else runs. A session already there
+is imported when it ran to its end; any other attempt (stopped early, cut by a crash) is
+moved aside as ``{label}.attempt-{n}``, never deleted, and the session runs again.
 """
 
 from __future__ import annotations
@@ -19,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,6 +73,9 @@ log = logging.getLogger(__name__)
 HUMAN_FILE = "human.parquet"
 ASSISTANCE_FILE = "assistance.json"  # the wearer's internal model after each trial (twin)
 DEMO_TABLE = "elbow.parquet"  # the demonstration as an elbow table, both arms' columns
+# The twin wearer's expectation after a trial, in the trial's raw folder: a rerun that
+# imports the trial carries it on to the next.
+ASSISTANCE_AFTER = "assistance_after.json"
 
 
 @dataclass(frozen=True)
@@ -69,6 +83,39 @@ class SessionOutcome:
     folder: Path
     summary: dict
     human: pd.DataFrame | None  # the twin's wearer, per physics step
+    imported: Path | None = None  # the raw folder it was imported from, not run this time
+
+
+# --- The append-only raw folder ----------------------------------------------------------
+def recorded_before(raw: Path) -> dict | None:
+    """The summary of the session already recorded in ``raw`` when it ran to its end;
+    None: it must run (again)."""
+    path = SessionPaths(raw).summary
+    if not path.is_file():
+        return None
+    summary = read_json(path)
+    return summary if summary.get("stop_reason") == END_OF_SESSION else None
+
+
+def set_aside(raw: Path) -> Path | None:
+    """Move an earlier, incomplete attempt at the session in ``raw`` out of its way, as
+    ``{name}.attempt-{n}`` (never deleted); the new name, or None when there was none."""
+    if not raw.exists():
+        return None
+    n = 1
+    while (aside := raw.with_name(f"{raw.name}.attempt-{n}")).exists():
+        n += 1
+    raw.rename(aside)
+    log.warning("%s: an earlier attempt at this session is kept as %s", raw, aside.name)
+    return aside
+
+
+def import_raw(raw: Path, out: Path) -> None:
+    """Copy the session recorded in ``raw`` into ``out`` (whole or not at all)."""
+    staging = out.with_name(f".{out.name}.importing")
+    shutil.rmtree(staging, ignore_errors=True)
+    shutil.copytree(raw, staging)
+    staging.rename(out)
 
 
 def exo_link(twin: TwinParameters) -> tuple[float, float]:
@@ -130,13 +177,24 @@ def _run(
     twin: TwinParameters | None,
     load: LoadModel | None,
     unpowered: bool,
+    raw: Path | None = None,
 ) -> SessionOutcome:
+    """One session into ``out``; with ``raw``, recorded there first (or imported from
+    there when it was recorded before: the module's docstring)."""
+    if raw is not None:
+        before = recorded_before(raw)
+        if before is not None:
+            log.info("%s: recorded before; imported, not run again", raw)
+            import_raw(raw, out)
+            return SessionOutcome(out, before, None, imported=raw)
+        set_aside(raw)
+    target = raw or out
     device = hardware.device(arm)
     intent = wearer.intent if wearer is not None else None
     request = SessionRequest(
         subject=unit.person.id,
         task=unit.task.id,
-        out=out,
+        out=target,
         model=model if protocol.predictor == "network" or unpowered else None,
         baseline=None if protocol.predictor == "network" or unpowered else protocol.predictor,
         dataset=dataset or Path("results/dataset"),
@@ -153,6 +211,7 @@ def _run(
         unpowered=unpowered,
         horizon_steps=protocol.horizon_steps,
         reference=protocol.reference,
+        thermal_state=hardware.thermal_state,
     )
     factory = None
     if wearer is not None:
@@ -181,8 +240,25 @@ def _run(
     )
     human = wearer.record() if wearer is not None else None
     if human is not None:
-        with atomic_path(out / HUMAN_FILE) as temporary:
+        with atomic_path(target / HUMAN_FILE) as temporary:
             human.to_parquet(temporary, index=False)
+    if not summary["stopped_cleanly"]:  # recorded, and then the job must fail loudly
+        raise RuntimeError(
+            f"{target}: the stop could not send the exit frame ({summary['stop_failure']}): "
+            "the motor may still be in motor mode; cut its power with the hardware e-stop"
+        )
+    if raw is not None:
+        if wearer is not None:  # carried to the next trial, also by a rerun that imports this
+            learned = wearer.assistance
+            after = {"fast": list(learned.fast), "slow": list(learned.slow)}
+            atomic_write_json(target / ASSISTANCE_AFTER, after)
+        if summary["stop_reason"] != END_OF_SESSION:
+            raise RuntimeError(
+                f"{raw}: the session stopped early ({summary['stop_reason']}: "
+                f"{summary['stop_message']}); it is kept there. Check the rig and the wearer, "
+                "then rerun: the sessions recorded so far are imported, this one runs again"
+            )
+        import_raw(raw, out)
     return SessionOutcome(out, summary, human)
 
 
@@ -244,9 +320,11 @@ def run_demonstration(
     hardware: HardwareSetup,
     rate_hz: float,
     twin: TwinParameters,
+    raw: Path | None = None,
 ) -> dict[str, SessionOutcome]:
     """The exoskeleton worn and unpowered: the subject performs the task while the motor
-    records; writes ``out_dir/{arm}/`` per arm and ``out_dir/elbow.parquet``."""
+    records; writes ``out_dir/{arm}/`` per arm and ``out_dir/elbow.parquet`` (with
+    ``raw``, the unit's raw folder, each arm recorded there first as ``{arm}/demo/``)."""
     outcomes = {}
     for arm in unit.arms:
         wearer = (
@@ -267,6 +345,7 @@ def run_demonstration(
             twin=twin,
             load=None,
             unpowered=True,
+            raw=raw / arm / "demo" if raw is not None else None,
         )
         _check_complete(outcomes[arm])
     table = demonstration_table({arm: o.folder for arm, o in outcomes.items()}, rate_hz)
@@ -323,12 +402,15 @@ def run_trials(
     models: dict[str, Path],
     dataset: Path,
     twin: TwinParameters,
+    raw: Path | None = None,
 ) -> dict[str, list[SessionOutcome]]:
     """The powered trials, per arm in order (familiarisation, then assisted), each tracking
-    the adapted model's prediction: ``out_dir/{arm}/{label}/``. On the twin the wearer
-    adapts to the device as it goes, from what it feels, and carries that from trial to
-    trial (its expectation after each trial goes to ``{arm}/assistance.json``); a trial
-    that stops early (a safety stop) is kept and summarised as it ended."""
+    the adapted model's prediction: ``out_dir/{arm}/{label}/`` (with ``raw``, the unit's
+    raw folder, recorded there first; those recorded before are imported). On the twin
+    the wearer adapts to the device as it goes, from what it feels, and carries that from
+    trial to trial (its expectation after each trial goes to ``{arm}/assistance.json``); a
+    trial that stops early (a safety stop) is kept and summarised as it ended, except with
+    ``raw``, where it fails the job once recorded (a rig's: the module's docstring)."""
     outcomes: dict[str, list[SessionOutcome]] = {}
     for arm in unit.arms:
         device = hardware.device(arm)
@@ -355,10 +437,14 @@ def run_trials(
                 twin=twin,
                 load=load,
                 unpowered=False,
+                raw=raw / arm / label if raw is not None else None,
             )
             outcomes[arm].append(outcome)
             if wearer is not None:
-                assistance = wearer.assistance  # learned from what it felt, nothing else
+                if outcome.imported is not None:  # what it had learned when recorded
+                    assistance = _read_assistance(outcome.imported / ASSISTANCE_AFTER)
+                else:
+                    assistance = wearer.assistance  # learned from what it felt, nothing else
                 learned.append(
                     {"after": label, "fast": list(assistance.fast), "slow": list(assistance.slow)}
                 )
@@ -413,6 +499,14 @@ def run_unassisted(
                 record.to_parquet(temporary, index=False)
             records[arm][label] = record
     return records
+
+
+def _read_assistance(path: Path) -> AssistanceModel:
+    document = read_json(path)
+    try:
+        return AssistanceModel(tuple(document["fast"]), tuple(document["slow"]))
+    except (KeyError, TypeError, ValueError) as error:
+        raise InputError(path, f"not a wearer's assistance model: {error!r}") from None
 
 
 def read_json(path: Path) -> dict:
