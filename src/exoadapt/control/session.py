@@ -61,7 +61,7 @@ from exoadapt.control.controller import (
 from exoadapt.control.device import Device
 from exoadapt.control.driver import MotorDriver, StopOutcome
 from exoadapt.control.emulator import SIMULATED_EPOCH_S, MotorEmulator
-from exoadapt.control.protocol import MITCommand
+from exoadapt.control.protocol import MITCommand, MotorReply
 from exoadapt.control.safety import (
     LIMP_AT_ONCE,
     NonFiniteInput,
@@ -245,7 +245,7 @@ class CycleRow:
     temperature_c: float
     error_code: int
     telemetry_age_s: float  # NaN without telemetry
-    q_reference: float  # rad (NaN before the first prediction)
+    q_reference: float  # rad, as commanded (rate-limited); q before a prediction; NaN unpowered
     # The forecast made in this cycle (NaN in the others) and the time it is meant for (s
     # from the start, the loop's clock): the forecast error is it against the angle later
     # measured at that time, whatever the reference timing.
@@ -594,7 +594,7 @@ class ControlLoop:
             return 1.0
         return fraction
 
-    def _check_idle_temperature(self, now: float, reply) -> None:
+    def _check_idle_temperature(self, now: float, reply: MotorReply) -> None:
         idle = self.device.start.idle_temperature_c
         if math.isfinite(reply.temperature_c) and not (
             idle.low <= reply.temperature_c <= idle.high
