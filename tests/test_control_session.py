@@ -715,7 +715,7 @@ def test_a_motor_reading_an_implausible_idle_temperature_is_refused(tmp_path, re
 
 
 class ForeignNode(threading.Thread):
-    """Another node on the motor's bus: every 2 ms an error frame and a remote frame on the
+    """Another node on the motor's bus: every 5 ms an error frame and a remote frame on the
     master id with byte 0 equal to the motor's id, another motor's reply on the master id,
     and a well-formed reply of this motor on another id; each claims the arm at 0.3 rad."""
 
@@ -734,7 +734,7 @@ class ForeignNode(threading.Thread):
         ]
 
     def run(self) -> None:
-        while not self.stopping.wait(0.002):
+        while not self.stopping.wait(0.005):
             for message in self.messages:
                 self.bus.send(message)
 

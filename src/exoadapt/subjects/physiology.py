@@ -37,7 +37,7 @@ from exoadapt.physiology.energy import elbow_metabolic_power
 from exoadapt.physiology.myoarm import ElbowMuscles, activations_along, elbow_muscles
 from exoadapt.physiology.simulated_emg import Electrode, mvc_trial, raw_semg
 from exoadapt.subjects.protocol import SessionProtocol, StudyUnit
-from exoadapt.subjects.sessions import HUMAN_FILE
+from exoadapt.subjects.sessions import HUMAN_FILE, during_session
 from exoadapt.timeseries import resample, uniform_grid
 
 ELECTRODES: Mapping[str, tuple[str, ...]] = {
@@ -287,6 +287,7 @@ def _read_human(path: Path) -> pd.DataFrame:
     missing = [c for c in ("t", "q", "dq", "torque_human") if c not in frame.columns]
     if missing:
         raise InputError(path, f"lacks the columns {missing}")
+    frame = during_session(frame, path.parent)  # without the session's damped stop
     values = frame[["t", "q", "dq", "torque_human"]].to_numpy(float)
     if len(frame) < 100 or not np.all(np.isfinite(values)):
         raise InputError(path, "needs at least 100 finite samples of t, q, dq, torque_human")

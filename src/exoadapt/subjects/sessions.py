@@ -501,6 +501,18 @@ def run_unassisted(
     return records
 
 
+def during_session(record: pd.DataFrame, folder: Path) -> pd.DataFrame:
+    """A human record (``human.parquet`` of ``folder``) up to the moment its session
+    decided to stop (``summary.json``'s ``stop_time_s``): the damped stop after it ends the
+    session, it is not the motion compared against the same motion without the device. A
+    folder without a summary (an unassisted baseline) is kept whole."""
+    summary = SessionPaths(folder).summary
+    if not summary.is_file():
+        return record
+    stop_s = float(read_json(summary)["stop_time_s"])
+    return record[record["t"] <= stop_s + 1e-9].reset_index(drop=True)
+
+
 def _read_assistance(path: Path) -> AssistanceModel:
     document = read_json(path)
     try:

@@ -29,7 +29,7 @@ from exoadapt.control.runner import SessionPaths
 from exoadapt.control.telemetry import read_telemetry
 from exoadapt.subjects.protocol import SessionProtocol, StudyUnit
 from exoadapt.subjects.recorded import RECORDED_TABLE
-from exoadapt.subjects.sessions import HUMAN_FILE, read_json
+from exoadapt.subjects.sessions import HUMAN_FILE, during_session, read_json
 from exoadapt.twin.wearer import Effort
 
 
@@ -61,7 +61,7 @@ def _effort(folder: Path) -> dict | None:
     path = folder / HUMAN_FILE
     if not path.is_file():
         return None
-    effort = Effort.of(pd.read_parquet(path))
+    effort = Effort.of(during_session(pd.read_parquet(path), folder))
     return {
         "human_rms_torque_nm": effort.rms_torque_nm,
         "human_mean_abs_torque_nm": effort.mean_abs_torque_nm,
