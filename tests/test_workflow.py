@@ -440,7 +440,8 @@ def test_real_recordings_are_decoded_instead_of_running_the_twin(tmp_path):
     assert [t["stop_reason"] for t in trials] == ["recorded"] * 3
     assert all(0 < t["rms_tracking_error_rad"] < 0.1 for t in trials)
     demo = pd.read_parquet(unit / "demo/elbow.parquet")
-    assert abs(demo["elbow_right_rad"].iloc[50] - q[50]) < 0.05  # the arm moved as replayed
+    # The arm moved as replayed, once the start ramp (0.5 s) gave the motor its full gains.
+    assert abs(demo["elbow_right_rad"].iloc[150] - q[150]) < 0.05
     assert (unit / "adapted/right.pt").is_file()
     # The recorded sEMG through the same pipeline: the same signal in both conditions.
     physiology = json.loads((unit / "physiology/physiology.json").read_text())
