@@ -627,7 +627,6 @@ def test_a_stop_that_cannot_get_out_is_reported_and_fails_the_command(
 ):
     from exoadapt.control import runner
 
-    real_run_session = runner.run_session
     summaries = []
 
     def session(request: SessionRequest) -> dict:
@@ -641,7 +640,6 @@ def test_a_stop_that_cannot_get_out_is_reported_and_fails_the_command(
     argv = ["--subject", "S01", "--task", "bus_off", "--out", str(tmp_path / "session"),
             "--replay", str(replay), "--rate", str(RATE_HZ), "--duration", "2"]  # fmt: skip
     assert runner.main(argv) == runner.EXIT_STOP_FAILED
-    assert real_run_session is not session
     summary = summaries[0]
     assert not summary["stopped_cleanly"]
     assert summary["stop_failure"].startswith("the exit frame not sent")

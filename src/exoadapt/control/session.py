@@ -59,7 +59,7 @@ from exoadapt.control.controller import (
     step_predictor,
 )
 from exoadapt.control.device import Device
-from exoadapt.control.driver import MotorDriver, StopOutcome
+from exoadapt.control.driver import MotorDriver, Telemetry
 from exoadapt.control.emulator import SIMULATED_EPOCH_S, MotorEmulator
 from exoadapt.control.protocol import MITCommand, MotorReply
 from exoadapt.control.safety import (
@@ -274,6 +274,29 @@ class SessionResult:
     stop_failure: str = ""  # why it did not ("" when it did)
 
 
+def measured_columns(telemetry: Telemetry | None, now: float) -> dict[str, float]:
+    """A row's measured columns from the newest telemetry at ``now`` (NaN, and error code
+    -1, before the first reply)."""
+    if telemetry is None:
+        return {
+            "q": math.nan,
+            "dq": math.nan,
+            "torque_measured": math.nan,
+            "temperature_c": math.nan,
+            "error_code": -1,
+            "telemetry_age_s": math.nan,
+        }
+    reply = telemetry.reply
+    return {
+        "q": reply.position,
+        "dq": reply.velocity,
+        "torque_measured": reply.torque,
+        "temperature_c": reply.temperature_c,
+        "error_code": reply.error_code,
+        "telemetry_age_s": now - telemetry.received_at,
+    }
+
+
 class ControlLoop:
     """Runs one session on ``driver``; ``record`` receives each ``CycleRow``."""
 
@@ -413,7 +436,7 @@ class ControlLoop:
             stop_failure="" if self.driver.stopped_at is not None else self.driver.stop_failure,
         )
 
-    def _stop(self, verdict: Verdict, cycle: int, start: float) -> StopOutcome:
+    def _stop(self, verdict: Verdict, cycle: int, start: float) -> None:
         """The stop decided by ``verdict``: damped for ``stop.damped_s`` (its cycles
         recorded as ``damping`` rows), then the clean stop; limp at once where damping
         could not help (``LIMP_AT_ONCE``, an unpowered session, a damped command that
@@ -443,7 +466,7 @@ class ControlLoop:
                 cycle += 1
                 if self.clock() - began >= stop.damped_s - 1e-9:
                     break
-        return self.driver.stop_motor()
+        self.driver.stop_motor()  # its outcome is the driver's stopped_at and stop_failure
 
     def _damping_row(self, cycle: int, now: float, start: float, damped: MITCommand) -> CycleRow:
         telemetry = self.driver.latest()
@@ -453,12 +476,7 @@ class ControlLoop:
             cycle=cycle,
             t=now - start,
             wall_time=self.pacer.stamp(),
-            q=reply.position if reply else math.nan,
-            dq=reply.velocity if reply else math.nan,
-            torque_measured=reply.torque if reply else math.nan,
-            temperature_c=reply.temperature_c if reply else math.nan,
-            error_code=reply.error_code if reply else -1,
-            telemetry_age_s=now - telemetry.received_at if telemetry else math.nan,
+            **measured_columns(telemetry, now),
             q_reference=math.nan,
             forecast=math.nan,
             forecast_target_t=math.nan,
@@ -558,12 +576,7 @@ class ControlLoop:
             cycle=cycle,
             t=now - start,
             wall_time=self.pacer.stamp(),
-            q=q,
-            dq=dq,
-            torque_measured=reply.torque if reply else math.nan,
-            temperature_c=reply.temperature_c if reply else math.nan,
-            error_code=reply.error_code if reply else -1,
-            telemetry_age_s=now - telemetry.received_at if telemetry else math.nan,
+            **measured_columns(telemetry, now),
             q_reference=q_reference,
             forecast=forecast.q if forecast else math.nan,
             forecast_target_t=forecast.target_s - start if forecast else math.nan,

@@ -81,9 +81,8 @@ def read_state(path: Path) -> ThermalState | None:
 def budget_now(state: ThermalState | None, limits: Limits, now: float) -> ThermalBudget:
     """The budget ``state`` leaves at ``now``: cooled from its time (from a crashed
     session's latest end, spent)."""
-    budget = ThermalBudget(limits)
     if state is None:
-        return budget
+        return ThermalBudget(limits)
     held_at, mean_square = state.time, state.mean_square_nm2
     if state.open_until is not None:  # never closed: assume it ran hot to its end
         held_at = max(state.time, state.open_until)

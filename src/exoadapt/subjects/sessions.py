@@ -249,9 +249,7 @@ def _run(
         )
     if raw is not None:
         if wearer is not None:  # carried to the next trial, also by a rerun that imports this
-            learned = wearer.assistance
-            after = {"fast": list(learned.fast), "slow": list(learned.slow)}
-            atomic_write_json(target / ASSISTANCE_AFTER, after)
+            atomic_write_json(target / ASSISTANCE_AFTER, _assistance_document(wearer.assistance))
         if summary["stop_reason"] != END_OF_SESSION:
             raise RuntimeError(
                 f"{raw}: the session stopped early ({summary['stop_reason']}: "
@@ -445,9 +443,7 @@ def run_trials(
                     assistance = _read_assistance(outcome.imported / ASSISTANCE_AFTER)
                 else:
                     assistance = wearer.assistance  # learned from what it felt, nothing else
-                learned.append(
-                    {"after": label, "fast": list(assistance.fast), "slow": list(assistance.slow)}
-                )
+                learned.append({"after": label, **_assistance_document(assistance)})
         if learned:
             atomic_write_json(out_dir / arm / ASSISTANCE_FILE, {"arm": arm, "learned": learned})
     return outcomes
@@ -511,6 +507,10 @@ def during_session(record: pd.DataFrame, folder: Path) -> pd.DataFrame:
         return record
     stop_s = float(read_json(summary)["stop_time_s"])
     return record[record["t"] <= stop_s + 1e-9].reset_index(drop=True)
+
+
+def _assistance_document(model: AssistanceModel) -> dict[str, list[float]]:
+    return {"fast": list(model.fast), "slow": list(model.slow)}
 
 
 def _read_assistance(path: Path) -> AssistanceModel:
