@@ -460,11 +460,12 @@ def test_real_recordings_are_decoded_instead_of_running_the_twin(tmp_path):
         )
 
 
-def _interrupt_when(ready: Path, rule: str, stop: threading.Event) -> None:
-    """Once ``ready`` exists, SIGINT the process running ``rule``'s script (the operator's
-    Ctrl-C on the rig: the session's e-stop, or the job's end between two sessions)."""
-    while not stop.is_set() and not ready.exists():
-        time.sleep(0.02)
+def _interrupt_when(telemetry: Path, rule: str, stop: threading.Event) -> None:
+    """Once the session writing ``telemetry`` has published its first part (its loop runs,
+    the e-stop's signal handlers are in place), SIGINT the process running ``rule``'s
+    script: the operator's Ctrl-C on the rig."""
+    while not stop.is_set() and not any(telemetry.glob("part-*.parquet")):
+        time.sleep(0.01)
     for proc in Path("/proc").iterdir():
         if not proc.name.isdigit() or int(proc.name) == os.getpid():
             continue
@@ -519,7 +520,7 @@ def test_a_rig_job_that_fails_keeps_its_recorded_trials_and_the_rerun_runs_the_r
         summary = json.loads((out / label / "summary.json").read_text())
         assert summary["stop_reason"] == "end_of_session"
         assert summary == json.loads((arm / label / "summary.json").read_text())
-    # The interrupted attempt, kept aside (stopped by the e-stop 0.05 s into a 3 s session).
+    # The interrupted attempt, kept aside: the e-stop ended it while its loop ran.
     assert list(arm.glob("*.attempt-*")) == [arm / "assisted_1.attempt-1"]
     aside = json.loads((arm / "assisted_1.attempt-1" / "summary.json").read_text())
     assert aside["stop_reason"] == "estop"
